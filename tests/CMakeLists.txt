@@ -1,0 +1,21 @@
+# Every tests/test_*.cpp is one Catch2 executable; test cases are discovered by CTest.
+find_package(Catch2 2 QUIET)
+if(NOT Catch2_FOUND)
+  message(FATAL_ERROR "granular: Catch2 v2 not found. Install the Debian package: apt-get install catch2")
+endif()
+include(Catch)
+
+add_library(granular_catch_main OBJECT catch_main.cpp)
+target_link_libraries(granular_catch_main PRIVATE Catch2::Catch2)
+
+file(GLOB granular_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src IN LISTS granular_test_sources)
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src} $<TARGET_OBJECTS:granular_catch_main>)
+  target_link_libraries(${name} PRIVATE granular::granular granular_warnings Catch2::Catch2)
+  target_compile_definitions(${name} PRIVATE
+    GRANULAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+    GRANULAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GRANULAR_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
+endforeach()
