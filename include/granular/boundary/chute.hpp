@@ -1,0 +1,88 @@
+#pragma once
+// The paper's chute (section 2, figure 1): periodic in x with length L, flat frictional side
+// walls at y = 0 and y = W, flat frictional floor at z = 0, open top. The cell is tilted by
+// theta: gravity g (sin theta, 0, -cos theta) in the frame of the cell (x downslope, z normal).
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <span>
+
+#include "granular/boundary/concepts.hpp"
+#include "granular/error.hpp"
+
+namespace granular {
+
+class ChuteBoundary {
+public:
+    /// length L, width W [D], inclination [degrees] in [0, 90), gravity magnitude [g]
+    ChuteBoundary(double length, double width, double angle_degrees, double gravity = 1.0)
+        : length_(length), width_(width), angle_(angle_degrees), g_(gravity) {
+        require_positive("length", length);
+        require_positive("width", width);
+        require_range("angle", angle_degrees, 0.0, bound::closed, 90.0, bound::open);
+        require_non_negative("gravity", gravity);
+        walls_ = {Wall{1, 0.0, +1.0, "side wall y = 0"}, Wall{1, width, -1.0, "side wall y = W"},
+                  Wall{2, 0.0, +1.0, "floor z = 0"}};
+    }
+
+    [[nodiscard]] Domain domain() const noexcept {
+        return Domain{{0.0, 0.0, 0.0}, {length_, width_, 0.0}, {true, false, false}};
+    }
+    [[nodiscard]] Vec3 gravity() const noexcept {
+        const double t = angle_ * std::numbers::pi / 180.0;
+        return {g_ * std::sin(t), 0.0, -g_ * std::cos(t)};
+    }
+    [[nodiscard]] std::span<const Wall> walls() const noexcept { return walls_; }
+    void wrap(ParticleData& p) const noexcept {
+        for (auto& x : p.x) x -= length_ * std::floor(x / length_);
+    }
+
+    [[nodiscard]] double length() const noexcept { return length_; }
+    [[nodiscard]] double width() const noexcept { return width_; }
+    [[nodiscard]] double angle() const noexcept { return angle_; }
+
+private:
+    double length_, width_, angle_, g_;
+    std::array<Wall, 3> walls_;
+};
+
+/// A fully periodic box without walls; optional uniform gravity. For gas tests.
+class PeriodicBox {
+public:
+    PeriodicBox(Vec3 lengths, Vec3 gravity = {}) : l_(lengths), g_(gravity) {
+        require_positive("box length x", lengths.x);
+        require_positive("box length y", lengths.y);
+        require_positive("box length z", lengths.z);
+    }
+    [[nodiscard]] Domain domain() const noexcept { return Domain{{0, 0, 0}, {l_.x, l_.y, l_.z}, {true, true, true}}; }
+    [[nodiscard]] Vec3 gravity() const noexcept { return g_; }
+    [[nodiscard]] std::span<const Wall> walls() const noexcept { return {}; }
+    void wrap(ParticleData& p) const noexcept {
+        for (auto& v : p.x) v -= l_.x * std::floor(v / l_.x);
+        for (auto& v : p.y) v -= l_.y * std::floor(v / l_.y);
+        for (auto& v : p.z) v -= l_.z * std::floor(v / l_.z);
+    }
+
+private:
+    Vec3 l_, g_;
+};
+
+/// Open space with a flat floor at z = 0 and gravity; for single-particle tests.
+class FloorBoundary {
+public:
+    explicit FloorBoundary(Vec3 gravity) : g_(gravity) {}
+    [[nodiscard]] Domain domain() const noexcept { return Domain{{0, 0, 0}, {0, 0, 0}, {false, false, false}}; }
+    [[nodiscard]] Vec3 gravity() const noexcept { return g_; }
+    [[nodiscard]] std::span<const Wall> walls() const noexcept { return {&floor_, 1}; }
+    void wrap(ParticleData&) const noexcept {}
+
+private:
+    Vec3 g_;
+    Wall floor_{2, 0.0, +1.0, "floor z = 0"};
+};
+
+static_assert(Boundary<ChuteBoundary>);
+static_assert(Boundary<PeriodicBox>);
+static_assert(Boundary<FloorBoundary>);
+
+} // namespace granular

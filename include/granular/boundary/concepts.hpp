@@ -1,0 +1,32 @@
+#pragma once
+// The boundary policy: what lies around the particles. It gives the periodic axes and box
+// (Domain), a uniform body-force acceleration (gravity), a set of flat axis-aligned frictional
+// walls, and wraps positions on periodic axes. Wall contacts are evaluated by the simulator
+// with the same contact model as pairs (wall of infinite mass, at rest).
+#include <concepts>
+#include <span>
+
+#include "granular/domain.hpp"
+#include "granular/particles.hpp"
+#include "granular/vec3.hpp"
+
+namespace granular {
+
+/// A flat wall perpendicular to axis `axis` at coordinate `position`; particles live on the
+/// side `direction` (+1: coordinate > position, -1: coordinate < position).
+struct Wall {
+    int axis;
+    double position;
+    double direction;
+    const char* name;
+};
+
+template <class B>
+concept Boundary = requires(const B& cb, ParticleData& p) {
+    { cb.domain() } -> std::same_as<Domain>;
+    { cb.gravity() } -> std::convertible_to<Vec3>;
+    { cb.walls() } -> std::convertible_to<std::span<const Wall>>;
+    cb.wrap(p);
+};
+
+} // namespace granular

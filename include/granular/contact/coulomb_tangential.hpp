@@ -1,0 +1,65 @@
+#pragma once
+// Tangential force laws.
+//
+// CoulombSpringDashpot: linear tangential spring-dashpot with Coulomb bound (Cundall & Strack 1979,
+// as in LAMMPS gran/hooke/history and the paper):
+//   xi  <- xi rotated into the current tangent plane, length kept;  xi += v_t dt
+//   F_t  = -k_t xi - gamma_t v_t,   gamma_t = -2 ln(e_t) sqrt(m_t k_t / (pi^2 + ln^2 e_t)),
+//   m_t  = (2/7) m_eff (solid spheres),
+//   |F_t| <= mu |F_n|: when exceeded F_t is scaled to mu |F_n| and xi = -(F_t + gamma_t v_t)/k_t.
+// Frictionless: F_t = 0, no history.
+#include <cmath>
+
+#include "granular/material.hpp"
+#include "granular/vec3.hpp"
+
+namespace granular {
+
+struct CoulombSpringDashpot {
+    struct parameters {
+        double stiffness;              ///< k_t [m* g / D]
+        double damping_per_sqrt_mass;  ///< gamma_t / sqrt(m_eff), includes the 2/7 mass factor
+        double friction;               ///< mu
+    };
+    static constexpr bool has_history = true;
+
+    static parameters make(const MaterialPair& m) {
+        const double kt = tangential_stiffness(m);
+        return {kt, dashpot_per_sqrt_mass(kt, m.tangential_restitution) * std::sqrt(2.0 / 7.0), m.friction};
+    }
+
+    /// Tangential force on i. `spring` is the contact's history xi [D], updated in place.
+    [[gnu::always_inline]] static inline Vec3 force(const parameters& p, const Vec3& n, const Vec3& v_t,
+                                                    double normal_force, double sqrt_effective_mass,
+                                                    Vec3& spring, double dt) noexcept {
+        // keep xi in the tangent plane as the contact rotates, preserving its length
+        const double len2_old = norm2(spring);
+        Vec3 xi = spring - dot(spring, n) * n;
+        const double len2_new = norm2(xi);
+        if (len2_new > 0.0) xi *= std::sqrt(len2_old / len2_new);
+        xi += dt * v_t;
+        const double gamma = p.damping_per_sqrt_mass * sqrt_effective_mass;
+        Vec3 f = -p.stiffness * xi - gamma * v_t;
+        const double f2 = norm2(f);
+        const double fmax = p.friction * normal_force;
+        if (f2 > fmax * fmax) {
+            // gross sliding: scale to the Coulomb cone and make the spring consistent
+            f *= (f2 > 0.0 ? fmax / std::sqrt(f2) : 0.0);
+            xi = (-1.0 / p.stiffness) * (f + gamma * v_t);
+        }
+        spring = xi;
+        return f;
+    }
+};
+
+struct Frictionless {
+    struct parameters {};
+    static constexpr bool has_history = false;
+    static parameters make(const MaterialPair&) { return {}; }
+    [[gnu::always_inline]] static inline Vec3 force(const parameters&, const Vec3&, const Vec3&, double, double,
+                                                    Vec3&, double) noexcept {
+        return {};
+    }
+};
+
+} // namespace granular

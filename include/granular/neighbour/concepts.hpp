@@ -1,0 +1,25 @@
+#pragma once
+// The neighbour-search policy concept (Cabana-style: interchangeable, each tested against the
+// all-pairs reference). A policy fills a PairList with every pair that may be in contact:
+// at least all pairs with |x_i - x_j| < r_i + r_j (minimum image on periodic axes).
+#include <concepts>
+#include <cstddef>
+
+#include "granular/domain.hpp"
+#include "granular/neighbour/pair_list.hpp"
+#include "granular/particles.hpp"
+
+namespace granular {
+
+template <class N>
+concept NeighbourSearch = requires(N& n, const N& cn, const ParticleData& p, const Domain& d, PairList& l) {
+    /// bring the list up to date for the current positions; true when it was rebuilt
+    { n.update(p, d, l) } -> std::same_as<bool>;
+    /// force a rebuild at the next update (after reordering, reading a state, ...)
+    n.invalidate();
+    { cn.rebuild_count() } -> std::convertible_to<std::size_t>;
+    /// extra distance beyond r_i + r_j kept in the list [D]
+    { cn.skin() } -> std::convertible_to<double>;
+};
+
+} // namespace granular

@@ -1,0 +1,274 @@
+#pragma once
+// The simulator: policies composed at compile time.
+//
+//   Simulator<ContactModel, NeighbourSearch, Boundary, Integrator>
+//
+// One step: integrator.begin_step (positions to t+dt) -> boundary.wrap -> forces
+// (neighbour update, pair contacts, wall contacts, gravity) -> integrator.end_step ->
+// run-time checks (NaN/Inf, particle beyond a wall). Contact history lives in the PairList
+// (pairs) and in one array per wall (particle-wall contacts), both contiguous.
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <utility>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "granular/boundary/concepts.hpp"
+#include "granular/contact/contact_law.hpp"
+#include "granular/error.hpp"
+#include "granular/integrator/integrators.hpp"
+#include "granular/materials.hpp"
+#include "granular/neighbour/concepts.hpp"
+#include "granular/particles.hpp"
+
+namespace granular {
+
+struct SimulationOptions {
+    double time_step = 2.0e-5;          ///< dt [sqrt(D/g)], paper value
+    int check_every = 1;                ///< run-time checks every this many steps (0: never)
+    double time_step_safety = 50.0;     ///< dt must be <= t_c / this, t_c of the stiffest contact
+};
+
+template <ContactModel Contact, NeighbourSearch Neighbours, Boundary Bound, Integrator Integ = VelocityVerlet>
+class Simulator {
+public:
+    using contact_model = Contact;
+    using parameters = typename Contact::parameters;
+
+    Simulator(ParticleData particles, Bound boundary, const MaterialTable& materials,
+              SimulationOptions options = {}, Neighbours neighbours = Neighbours{}, Integ integrator = Integ{})
+        : p_(std::move(particles)), boundary_(std::move(boundary)), tables_(materials),
+          options_(options), neighbours_(std::move(neighbours)), integrator_(std::move(integrator)) {
+        if (p_.species_count() > materials.species_count())
+            throw parameter_error(fmt::format(
+                "species = {} is outside the allowed range [0, {}] of the material table",
+                p_.species_count() - 1, materials.species_count() - 1));
+        require_range("check_every", options_.check_every, 0, bound::closed, 1e9, bound::closed);
+        validate_time_step(materials);
+        wall_history_.assign(boundary_.walls().size(), std::vector<Vec3>(p_.size()));
+        boundary_.wrap(p_);
+        check_state();
+        compute_forces();
+    }
+
+    /// Advance one time step.
+    void step() {
+        integrator_.begin_step(p_, options_.time_step);
+        boundary_.wrap(p_);
+        compute_forces();
+        integrator_.end_step(p_, options_.time_step);
+        ++step_;
+        time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
+        if (options_.check_every > 0 && step_ % static_cast<std::size_t>(options_.check_every) == 0) check_state();
+    }
+    void run(std::size_t steps) {
+        for (std::size_t s = 0; s < steps; ++s) step();
+    }
+
+    [[nodiscard]] const ParticleData& particles() const noexcept { return p_; }
+    /// Mutable access; call neighbours().invalidate() after moving particles by hand.
+    [[nodiscard]] ParticleData& particles() noexcept { return p_; }
+    [[nodiscard]] const Bound& boundary() const noexcept { return boundary_; }
+    [[nodiscard]] Neighbours& neighbours() noexcept { return neighbours_; }
+    [[nodiscard]] const Neighbours& neighbours() const noexcept { return neighbours_; }
+    [[nodiscard]] const PairList& pairs() const noexcept { return pairs_; }
+    [[nodiscard]] PairList& pairs() noexcept { return pairs_; }
+    [[nodiscard]] const std::vector<std::vector<Vec3>>& wall_history() const noexcept { return wall_history_; }
+    [[nodiscard]] std::vector<std::vector<Vec3>>& wall_history() noexcept { return wall_history_; }
+    [[nodiscard]] const ParameterTables<Contact>& tables() const noexcept { return tables_; }
+    [[nodiscard]] double time() const noexcept { return time_; }
+    [[nodiscard]] std::size_t step_count() const noexcept { return step_; }
+    [[nodiscard]] double time_step() const noexcept { return options_.time_step; }
+    /// Particle-particle contacts (overlap > 0) at the last force evaluation.
+    [[nodiscard]] std::size_t contact_count() const noexcept { return contacts_; }
+    [[nodiscard]] std::size_t wall_contact_count() const noexcept { return wall_contacts_; }
+    /// Smallest contact duration over the species pairs and walls present [sqrt(D/g)].
+    [[nodiscard]] double shortest_contact_duration() const noexcept { return shortest_tc_; }
+
+    /// Set the clock (for restarts): time = origin + step * dt.
+    void set_clock(std::size_t step, double time) noexcept {
+        step_ = step;
+        time_origin_ = time - static_cast<double>(step) * options_.time_step;
+        time_ = time;
+    }
+
+    /// Recompute forces at the current state (after the state was edited by hand).
+    void refresh() {
+        neighbours_.invalidate();
+        compute_forces();
+    }
+
+private:
+    void validate_time_step(const MaterialTable& m) {
+        const int S = m.species_count();
+        std::vector<double> min_mass(static_cast<std::size_t>(S), std::numeric_limits<double>::infinity());
+        for (std::size_t i = 0; i < p_.size(); ++i)
+            min_mass[static_cast<std::size_t>(p_.species[i])] =
+                std::min(min_mass[static_cast<std::size_t>(p_.species[i])], p_.mass[i]);
+        shortest_tc_ = std::numeric_limits<double>::infinity();
+        std::string which = "none";
+        for (int a = 0; a < S; ++a) {
+            const double ma = min_mass[static_cast<std::size_t>(a)];
+            if (!std::isfinite(ma)) continue;
+            for (int b = a; b < S; ++b) {
+                const double mb = min_mass[static_cast<std::size_t>(b)];
+                if (!std::isfinite(mb)) continue;
+                const auto& mp = m.pair(a, b);
+                const double tc = contact_duration(mp.normal_stiffness, mp.normal_restitution, ma * mb / (ma + mb));
+                if (tc < shortest_tc_) { shortest_tc_ = tc; which = fmt::format("species {}-{}", a, b); }
+            }
+            if (!boundary_.walls().empty()) {
+                const auto& mw = m.wall(a);
+                const double tc = contact_duration(mw.normal_stiffness, mw.normal_restitution, ma);
+                if (tc < shortest_tc_) { shortest_tc_ = tc; which = fmt::format("species {}-wall", a); }
+            }
+        }
+        const double limit = shortest_tc_ / options_.time_step_safety;
+        if (!(options_.time_step > 0.0 && options_.time_step <= limit))
+            throw parameter_error(fmt::format(
+                "time_step = {:g} is outside the allowed range (0, t_c/{:g} = {:g}] (t_c = {:g} for the stiffest "
+                "contact, {}, lightest particles)",
+                options_.time_step, options_.time_step_safety, limit, shortest_tc_, which));
+    }
+
+    void compute_forces() {
+        const std::size_t n = p_.size();
+        const Vec3 g = boundary_.gravity();
+        for (std::size_t i = 0; i < n; ++i) {
+            p_.fx[i] = p_.mass[i] * g.x;
+            p_.fy[i] = p_.mass[i] * g.y;
+            p_.fz[i] = p_.mass[i] * g.z;
+            p_.tx[i] = 0.0;
+            p_.ty[i] = 0.0;
+            p_.tz[i] = 0.0;
+        }
+        const Domain domain = boundary_.domain();
+        neighbours_.update(p_, domain, pairs_);
+        pair_forces(domain);
+        wall_forces();
+    }
+
+    void pair_forces(const Domain& domain) {
+        const auto L = domain.periods();
+        const auto inv = domain.inverse_periods();
+        const double dt = options_.time_step;
+        const int S = tables_.species_count;
+        const auto* params = tables_.pair.data();
+        const std::size_t np = pairs_.size();
+        const auto* first = pairs_.first.data();
+        const auto* second = pairs_.second.data();
+        Vec3* hist = pairs_.history.data();
+        double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
+        const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
+        const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
+        double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
+        double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
+        const double *rad = p_.radius.data(), *mass = p_.mass.data();
+        const int* sp = p_.species.data();
+        std::size_t contacts = 0;
+        for (std::size_t k = 0; k < np; ++k) {
+            const std::size_t i = first[k], j = second[k];
+            const double dx = minimum_image(x[i] - x[j], L[0], inv[0]);
+            const double dy = minimum_image(y[i] - y[j], L[1], inv[1]);
+            const double dz = minimum_image(z[i] - z[j], L[2], inv[2]);
+            const double r2 = dx * dx + dy * dy + dz * dz;
+            const double ri = rad[i], rj = rad[j], rsum = ri + rj;
+            if (r2 >= rsum * rsum) {
+                hist[k] = Vec3{};
+                continue;
+            }
+            ++contacts;
+            const double d = std::sqrt(r2);
+            const double inv_d = 1.0 / d;
+            const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
+            const Vec3 wsum{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j], ri * wz[i] + rj * wz[j]};
+            const Vec3 vrel = Vec3{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]} - cross(wsum, n);
+            const double mi = mass[i], mj = mass[j];
+            const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
+            const ContactForce f = Contact::evaluate(params[sp[i] * S + sp[j]], kin, hist[k], dt);
+            fx[i] += f.force.x; fy[i] += f.force.y; fz[i] += f.force.z;
+            fx[j] -= f.force.x; fy[j] -= f.force.y; fz[j] -= f.force.z;
+            const Vec3 nxf = cross(n, f.tangential);
+            tx[i] -= ri * nxf.x; ty[i] -= ri * nxf.y; tz[i] -= ri * nxf.z;
+            tx[j] -= rj * nxf.x; ty[j] -= rj * nxf.y; tz[j] -= rj * nxf.z;
+        }
+        contacts_ = contacts;
+    }
+
+    void wall_forces() {
+        const auto walls = boundary_.walls();
+        const double dt = options_.time_step;
+        const std::size_t n = p_.size();
+        std::size_t contacts = 0;
+        for (std::size_t w = 0; w < walls.size(); ++w) {
+            const Wall& wall = walls[w];
+            const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
+            Vec3 nrm{};
+            (wall.axis == 0 ? nrm.x : wall.axis == 1 ? nrm.y : nrm.z) = wall.direction;
+            Vec3* hist = wall_history_[w].data();
+            for (std::size_t i = 0; i < n; ++i) {
+                const double dist = wall.direction * (coord[i] - wall.position);
+                const double r = p_.radius[i];
+                if (dist >= r) {
+                    hist[i] = Vec3{};
+                    continue;
+                }
+                ++contacts;
+                const Vec3 vrel = p_.velocity(i) - r * cross(p_.angular_velocity(i), nrm);
+                const ContactKinematics kin{nrm, r - dist, vrel, std::sqrt(p_.mass[i])};
+                const ContactForce f = Contact::evaluate(tables_.wall[static_cast<std::size_t>(p_.species[i])], kin,
+                                                         hist[i], dt);
+                p_.fx[i] += f.force.x; p_.fy[i] += f.force.y; p_.fz[i] += f.force.z;
+                const Vec3 nxf = cross(nrm, f.tangential);
+                p_.tx[i] -= r * nxf.x; p_.ty[i] -= r * nxf.y; p_.tz[i] -= r * nxf.z;
+            }
+        }
+        wall_contacts_ = contacts;
+    }
+
+    /// NaN/Inf and escape checks; throws simulation_error naming particle, step and time.
+    void check_state() const {
+        const std::size_t n = p_.size();
+        double sum = 0.0;
+        for (std::size_t i = 0; i < n; ++i)
+            sum += p_.x[i] + p_.y[i] + p_.z[i] + p_.vx[i] + p_.vy[i] + p_.vz[i] + p_.wx[i] + p_.wy[i] + p_.wz[i];
+        if (!std::isfinite(sum)) {
+            for (std::size_t i = 0; i < n; ++i) {
+                const double s = p_.x[i] + p_.y[i] + p_.z[i] + p_.vx[i] + p_.vy[i] + p_.vz[i] + p_.wx[i] +
+                                 p_.wy[i] + p_.wz[i];
+                if (!std::isfinite(s))
+                    throw simulation_error(fmt::format(
+                        "non-finite state: particle id {} (index {}) at step {}, time {:g}: x = ({:g}, {:g}, {:g}), "
+                        "v = ({:g}, {:g}, {:g})",
+                        p_.id[i], i, step_, time_, p_.x[i], p_.y[i], p_.z[i], p_.vx[i], p_.vy[i], p_.vz[i]));
+            }
+        }
+        for (const Wall& wall : boundary_.walls()) {
+            const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
+            for (std::size_t i = 0; i < n; ++i)
+                if (wall.direction * (coord[i] - wall.position) < 0.0)
+                    throw simulation_error(fmt::format(
+                        "particle id {} (index {}) escaped through the {} at step {}, time {:g}: position ({:g}, "
+                        "{:g}, {:g})",
+                        p_.id[i], i, wall.name, step_, time_, p_.x[i], p_.y[i], p_.z[i]));
+        }
+    }
+
+    ParticleData p_;
+    Bound boundary_;
+    ParameterTables<Contact> tables_;
+    SimulationOptions options_;
+    Neighbours neighbours_;
+    Integ integrator_;
+    PairList pairs_;
+    std::vector<std::vector<Vec3>> wall_history_;
+    std::size_t step_ = 0;
+    double time_ = 0.0, time_origin_ = 0.0;
+    std::size_t contacts_ = 0, wall_contacts_ = 0;
+    double shortest_tc_ = 0.0;
+};
+
+} // namespace granular
