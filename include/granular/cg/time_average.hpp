@@ -1,0 +1,191 @@
+#pragma once
+// granular/cg/time_average.hpp — time averaging of snapshots with block-averaged standard errors,
+// and the steady-state test the paper uses (relative change of global quantities < 1 % between
+// successive windows).
+//
+// Mean:  the raw moments (Σφ, Σ m v φ, Σ m v⊗v φ, ...) are summed over all snapshots and the fields
+//        derived once from their time average, so V = ⟨Σ m v φ⟩/⟨Σ m φ⟩ (mass-weighted) and the
+//        kinetic stress is taken about the time-averaged velocity.
+// Error: the snapshots are cut into consecutive blocks of `snapshots_per_block`; the fields of each
+//        completed block are derived from that block's mean moments, and the standard error of the
+//        mean is  se = sqrt( Σ_b (f_b − f̄)² / (B (B − 1)) )  over the B completed blocks.  Blocks
+//        should be longer than the correlation time.  With B < 2 the error is NaN (written "nan").
+
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "granular/cg/coarse_grainer.hpp"
+#include "granular/cg/fields.hpp"
+#include "granular/cg/validation.hpp"
+
+namespace granular::cg {
+
+/// Fields on a grid: the time mean, its standard error, and what produced them.
+struct CoarseGrainedFields {
+  Grid grid;
+  CoarseGrainingMetadata metadata;
+  Fields mean;
+  Fields se;                       ///< standard error of the mean (NaN where unavailable)
+  std::size_t snapshots = 0;
+  std::size_t blocks = 0;          ///< completed blocks used for se
+  std::size_t snapshots_per_block = 0;
+};
+
+/// Fields of a single snapshot (se = NaN).
+template <class C, class K>
+[[nodiscard]] CoarseGrainedFields snapshot_fields(const CoarseGrainer<C, K>& cg, const ParticleSpans& particles) {
+  CoarseGrainedFields out;
+  out.grid = cg.grid();
+  out.metadata = cg.metadata();
+  out.mean = derive_fields(cg.moments(particles));
+  out.se = make_fields(cg.grid().size(), std::numeric_limits<double>::quiet_NaN());
+  out.snapshots = 1;
+  return out;
+}
+
+class TimeAverage {
+ public:
+  /// `snapshots_per_block` >= 1: length of the blocks used for the standard error.
+  template <class C, class K>
+  explicit TimeAverage(const CoarseGrainer<C, K>& cg, std::size_t snapshots_per_block = 10)
+      : grid_(cg.grid()), metadata_(cg.metadata()), per_block_(snapshots_per_block) {
+    if (snapshots_per_block < 1) throw_invalid_argument("snapshots_per_block", snapshots_per_block, ">= 1");
+  }
+
+  /// Add one snapshot's raw moments (from the same grid).
+  void add(const RawMoments& snapshot) {
+    if (snapshot.points != grid_.size())
+      throw_invalid_argument("snapshot.points", snapshot.points, "equal to the grid size " + std::to_string(grid_.size()));
+    if (snapshots_ == 0) {
+      total_ = RawMoments(grid_.size(), snapshot.reference_velocity);
+      block_ = total_;
+    }
+    total_.add(snapshot);
+    block_.add(snapshot);
+    ++snapshots_;
+    if (++in_block_ == per_block_) {
+      RawMoments m = block_;
+      m.scale(1.0 / static_cast<double>(per_block_));
+      add_block(derive_fields(m));
+      block_.clear();
+      in_block_ = 0;
+    }
+  }
+  /// Coarse-grain `particles` with `cg` and add the snapshot.
+  template <class C, class K>
+  void add(const CoarseGrainer<C, K>& cg, const ParticleSpans& particles) { add(cg.moments(particles)); }
+
+  [[nodiscard]] std::size_t snapshots() const noexcept { return snapshots_; }
+  [[nodiscard]] std::size_t completed_blocks() const noexcept { return blocks_; }
+
+  /// Mean fields and standard errors so far (throws std::logic_error before the first snapshot).
+  [[nodiscard]] CoarseGrainedFields result() const {
+    if (snapshots_ == 0) throw std::logic_error("granular::cg::TimeAverage::result: no snapshot added");
+    CoarseGrainedFields out;
+    out.grid = grid_;
+    out.metadata = metadata_;
+    RawMoments m = total_;
+    m.scale(1.0 / static_cast<double>(snapshots_));
+    out.mean = derive_fields(m);
+    out.snapshots = snapshots_;
+    out.blocks = blocks_;
+    out.snapshots_per_block = per_block_;
+    if (blocks_ < 2) {
+      out.se = make_fields(grid_.size(), std::numeric_limits<double>::quiet_NaN());
+    } else {
+      out.se = block_m2_;
+      const double B = static_cast<double>(blocks_);
+      for_each_field(out.se, [B](Eigen::ArrayXd& a) { a = (a / (B * (B - 1.0))).sqrt(); });
+    }
+    return out;
+  }
+
+ private:
+  void add_block(const Fields& f) {  // Welford update of block mean and Σ (f_b − f̄)²
+    if (blocks_ == 0) {
+      block_mean_ = make_fields(grid_.size());
+      block_m2_ = make_fields(grid_.size());
+    }
+    ++blocks_;
+    const double B = static_cast<double>(blocks_);
+    for (const auto& info : field_table) {
+      Eigen::ArrayXd& mean = block_mean_.*(info.member);
+      Eigen::ArrayXd& m2 = block_m2_.*(info.member);
+      const Eigen::ArrayXd& x = f.*(info.member);
+      const Eigen::ArrayXd delta = x - mean;
+      mean += delta / B;
+      m2 += delta * (x - mean);
+    }
+  }
+
+  Grid grid_;
+  CoarseGrainingMetadata metadata_;
+  std::size_t per_block_;
+  RawMoments total_, block_;
+  std::size_t snapshots_ = 0, in_block_ = 0, blocks_ = 0;
+  Fields block_mean_, block_m2_;
+};
+
+/// Relative change |b − a| / |a| (0 if both are 0, +inf if only a is 0).
+[[nodiscard]] inline double relative_change(double a, double b) noexcept {
+  if (a == 0.0) return b == 0.0 ? 0.0 : std::numeric_limits<double>::infinity();
+  return std::abs(b - a) / std::abs(a);
+}
+
+/// Steady-state test: feed one sample of each chosen global quantity (e.g. total kinetic energy,
+/// mass flow rate, centre-of-mass height) per call; the samples are averaged over consecutive
+/// windows of `window` samples, and the flow is steady when every quantity's window mean changed by
+/// less than `tolerance` (default 1 %) relative to the previous window.
+class SteadyStateMonitor {
+ public:
+  SteadyStateMonitor(std::size_t quantities, std::size_t window, double tolerance = 0.01)
+      : quantities_(quantities), window_(window), tolerance_(tolerance), sum_(quantities, 0.0) {
+    if (quantities < 1) throw_invalid_argument("quantities", quantities, ">= 1");
+    if (window < 1) throw_invalid_argument("window", window, ">= 1");
+    require_positive("tolerance", tolerance);
+  }
+  /// Add one sample (values.size() must equal the number of quantities); returns steady().
+  bool add(std::span<const double> values) {
+    if (values.size() != quantities_)
+      throw_invalid_argument("values.size()", values.size(), "equal to the number of quantities " + std::to_string(quantities_));
+    for (std::size_t k = 0; k < quantities_; ++k) {
+      require_finite("values[" + std::to_string(k) + "]", values[k]);
+      sum_[k] += values[k];
+    }
+    if (++count_ == window_) {
+      std::vector<double> mean(quantities_);
+      for (std::size_t k = 0; k < quantities_; ++k) mean[k] = sum_[k] / static_cast<double>(window_);
+      if (!previous_.empty()) {
+        change_.assign(quantities_, 0.0);
+        for (std::size_t k = 0; k < quantities_; ++k) change_[k] = relative_change(previous_[k], mean[k]);
+      }
+      previous_ = std::move(mean);
+      std::fill(sum_.begin(), sum_.end(), 0.0);
+      count_ = 0;
+      ++windows_;
+    }
+    return steady();
+  }
+  /// True once two successive completed windows agree within the tolerance for every quantity.
+  [[nodiscard]] bool steady() const noexcept {
+    if (change_.empty()) return false;
+    for (double c : change_)
+      if (!(c < tolerance_)) return false;
+    return true;
+  }
+  [[nodiscard]] std::size_t windows() const noexcept { return windows_; }
+  /// Relative changes between the last two windows (empty before two windows are complete).
+  [[nodiscard]] const std::vector<double>& last_relative_change() const noexcept { return change_; }
+
+ private:
+  std::size_t quantities_, window_;
+  double tolerance_;
+  std::vector<double> sum_, previous_, change_;
+  std::size_t count_ = 0, windows_ = 0;
+};
+
+}  // namespace granular::cg
