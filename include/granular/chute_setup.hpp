@@ -57,8 +57,9 @@ struct ChuteParameters {
         require_range("initial_velocity", initial_velocity, -1e3, bound::closed, 1e3, bound::closed);
         require_non_negative("drop_height", drop_height);
         require_range("lattice_gap", lattice_gap, 0.0, bound::closed, 10.0, bound::closed);
-        require_range("lattice_jitter", lattice_jitter, 0.0, bound::closed,
-                      0.5 * lattice_gap * largest_diameter(), bound::open);
+        if (lattice_jitter != 0.0)  // shifts must not make lattice neighbours overlap
+            require_range("lattice_jitter", lattice_jitter, 0.0, bound::closed,
+                          0.5 * lattice_gap * largest_diameter(), bound::open);
         require_positive("max_height", max_height);
     }
     [[nodiscard]] double largest_diameter() const noexcept {

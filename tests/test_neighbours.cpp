@@ -1,0 +1,191 @@
+// Neighbour search policies against the O(N^2) reference, and contact history carried
+// across rebuilds (issue 2).
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <map>
+#include <set>
+#include <utility>
+
+#include <granular/chute.hpp>
+#include <granular/random.hpp>
+
+using namespace granular;
+
+namespace {
+
+// random polydisperse spheres (radii 0.3..0.7), overlapping allowed, in the given domain
+ParticleData random_particles(std::size_t n, const Domain& d, std::uint64_t seed, double zmax) {
+    random_engine rng(seed);
+    ParticleData p;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double r = uniform(rng, 0.3, 0.7);
+        const double hi_z = d.periodic[2] ? d.upper[2] : zmax;
+        p.add(static_cast<std::int64_t>(i + 1), r, sphere_mass(r, 1.0),
+              {uniform(rng, d.lower[0], d.upper[0]), uniform(rng, d.lower[1], d.upper[1]), uniform(rng, 0.0, hi_z)});
+    }
+    return p;
+}
+
+// pairs (by id) whose spheres overlap, from a candidate list
+std::set<std::pair<std::int64_t, std::int64_t>> contact_set(const ParticleData& p, const Domain& d, const PairList& l) {
+    const auto L = d.periods();
+    const auto inv = d.inverse_periods();
+    std::set<std::pair<std::int64_t, std::int64_t>> s;
+    for (std::size_t k = 0; k < l.size(); ++k) {
+        const auto i = l.first[k], j = l.second[k];
+        REQUIRE(i < j);
+        const double dx = minimum_image(p.x[i] - p.x[j], L[0], inv[0]);
+        const double dy = minimum_image(p.y[i] - p.y[j], L[1], inv[1]);
+        const double dz = minimum_image(p.z[i] - p.z[j], L[2], inv[2]);
+        const double rs = p.radius[i] + p.radius[j];
+        if (dx * dx + dy * dy + dz * dz < rs * rs) s.insert({std::min(p.id[i], p.id[j]), std::max(p.id[i], p.id[j])});
+    }
+    return s;
+}
+
+std::size_t duplicates(const PairList& l) {
+    std::set<std::pair<std::uint32_t, std::uint32_t>> s;
+    for (std::size_t k = 0; k < l.size(); ++k) s.insert({l.first[k], l.second[k]});
+    return l.size() - s.size();
+}
+
+// A bed that settles quickly: no initial velocity, touching lattice, grain restitution 0.5.
+ChuteParameters settling_bed(double length, double width, double hold_up) {
+    ChuteParameters c = ChuteParameters::monodisperse();
+    c.length = length;
+    c.width = width;
+    c.hold_up = hold_up;
+    c.angle = 10;
+    c.initial_velocity = 0;
+    c.drop_height = 0;
+    c.lattice_gap = 0;
+    c.lattice_jitter = 0;
+    return c;
+}
+MaterialTable settling_materials() {
+    auto gg = paper_grain_grain();
+    gg.normal_restitution = 0.5;
+    return MaterialTable(2, gg, paper_grain_wall());
+}
+constexpr double settling_dt = 8e-5;
+
+} // namespace
+
+TEST_CASE("linked cells and Verlet lists find exactly the all-pairs contacts", "[neighbour]") {
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const Domain box{{0, 0, 0}, {7, 8, 9}, {true, true, true}};
+    const Domain tiny{{0, 0, 0}, {3.6, 3.5, 3.45}, {true, true, true}};  // 1-2 cells per periodic axis
+    int seed = 1;
+    for (const Domain* d : {&chute, &box, &tiny}) {
+        for (std::size_t n : {50u, 400u}) {
+            const auto p = random_particles(n, *d, static_cast<std::uint64_t>(seed++), 8.0);
+            PairList ref, cells, verlet;
+            AllPairs().update(p, *d, ref);
+            LinkedCells().update(p, *d, cells);
+            VerletList vl(0.3);
+            vl.update(p, *d, verlet);
+            const auto s_ref = contact_set(p, *d, ref);
+            REQUIRE(!s_ref.empty());
+            CHECK(contact_set(p, *d, cells) == s_ref);
+            CHECK(contact_set(p, *d, verlet) == s_ref);
+            CHECK(cells.size() == ref.size());  // no skin: exactly the same candidate count
+            CHECK(duplicates(cells) == 0);
+            CHECK(duplicates(verlet) == 0);
+            // move every particle by less than skin/2: no rebuild, still exact
+            auto q = p;
+            random_engine rng(99);
+            for (std::size_t i = 0; i < q.size(); ++i) {
+                q.x[i] += uniform(rng, -0.08, 0.08);
+                q.y[i] += uniform(rng, -0.08, 0.08);
+                q.z[i] += uniform(rng, -0.08, 0.08);
+            }
+            CHECK_FALSE(vl.update(q, *d, verlet));
+            PairList ref2;
+            AllPairs().update(q, *d, ref2);
+            CHECK(contact_set(q, *d, verlet) == contact_set(q, *d, ref2));
+            // a displacement beyond skin/2 triggers a rebuild
+            q.z[0] += 0.2;
+            CHECK(vl.update(q, *d, verlet));
+        }
+    }
+}
+
+TEST_CASE("periodic length shorter than two cutoffs is rejected", "[neighbour]") {
+    const Domain d{{0, 0, 0}, {1.5, 9, 0}, {true, false, false}};
+    const auto p = random_particles(10, d, 3, 4.0);
+    PairList l;
+    CHECK_THROWS_WITH(LinkedCells().update(p, d, l), Catch::Contains("periodic length") && Catch::Contains("1.5"));
+}
+
+TEST_CASE("contact history survives rebuilds and particle reordering", "[neighbour][history]") {
+    auto sim = make_chute_simulation(settling_bed(6, 6, 3), settling_materials(), SimulationOptions{settling_dt});
+    sim.run(25000);  // grains have landed and are in sustained contact
+    REQUIRE(sim.contact_count() > 50);
+    const auto& p = sim.particles();
+    std::map<std::pair<std::int64_t, std::int64_t>, Vec3> before;
+    for (std::size_t k = 0; k < sim.pairs().size(); ++k)
+        if (!(sim.pairs().history[k] == Vec3{}))
+            before[{p.id[sim.pairs().first[k]], p.id[sim.pairs().second[k]]}] = sim.pairs().history[k];
+    REQUIRE(before.size() > 50);
+
+    SECTION("forced rebuild keeps every spring bit for bit") {
+        PairList copy = sim.pairs();
+        CellGrid grid;
+        grid.build_pairs(p, sim.boundary().domain(), 0.1, copy);
+        std::size_t matched = 0;
+        for (std::size_t k = 0; k < copy.size(); ++k) {
+            auto it = before.find({p.id[copy.first[k]], p.id[copy.second[k]]});
+            if (it != before.end()) {
+                CHECK(copy.history[k] == it->second);
+                ++matched;
+            } else {
+                CHECK(copy.history[k] == Vec3{});
+            }
+        }
+        CHECK(matched == before.size());
+    }
+    SECTION("after a permutation and remap, springs follow the ids (sign flips with orientation)") {
+        ParticleData q = p;
+        std::vector<std::size_t> order(q.size());
+        for (std::size_t i = 0; i < order.size(); ++i) order[i] = order.size() - 1 - i;  // reverse
+        q.permute(order);
+        std::vector<std::size_t> new_of_old(order.size());
+        for (std::size_t k = 0; k < order.size(); ++k) new_of_old[order[k]] = k;
+        PairList l = sim.pairs();
+        l.remap(new_of_old);
+        CellGrid grid;
+        grid.build_pairs(q, sim.boundary().domain(), 0.1, l);
+        std::size_t matched = 0;
+        for (std::size_t k = 0; k < l.size(); ++k) {
+            const auto a = q.id[l.first[k]], b = q.id[l.second[k]];
+            if (auto it = before.find({a, b}); it != before.end()) { CHECK(l.history[k] == it->second); ++matched; }
+            if (auto it = before.find({b, a}); it != before.end()) { CHECK(l.history[k] == -it->second); ++matched; }
+        }
+        CHECK(matched == before.size());
+    }
+}
+
+TEST_CASE("Verlet lists, linked cells and all pairs give bit-identical trajectories", "[neighbour][history]") {
+    const auto c = settling_bed(6, 6, 2);
+    const auto p0 = make_chute_particles(c);
+    const ChuteBoundary b(c.length, c.width, c.angle);
+    const auto m = settling_materials();
+    const SimulationOptions o{settling_dt};
+    Simulator<LinearSpringDashpot, VerletList, ChuteBoundary> a(p0, b, m, o, VerletList(0.2));
+    Simulator<LinearSpringDashpot, LinkedCells, ChuteBoundary> l(p0, b, m, o);
+    Simulator<LinearSpringDashpot, AllPairs, ChuteBoundary> r(p0, b, m, o);
+    for (int s = 0; s < 25000; ++s) {
+        a.step();
+        l.step();
+        r.step();
+    }
+    REQUIRE(a.neighbours().rebuild_count() > 5);
+    REQUIRE(a.neighbours().rebuild_count() < 25000 / 4);
+    REQUIRE(a.contact_count() > 10);
+    CHECK(a.particles().x == r.particles().x);
+    CHECK(a.particles().vz == r.particles().vz);
+    CHECK(a.particles().wy == r.particles().wy);
+    CHECK(l.particles().x == r.particles().x);
+    CHECK(l.particles().wx == r.particles().wx);
+}
