@@ -1,0 +1,156 @@
+// Conservation laws and integrator order (issue 2).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include <granular/chute.hpp>
+#include <granular/random.hpp>
+
+using namespace granular;
+
+namespace {
+double total_energy(const ParticleData& p, const PairList& l, const Domain& d, double kn) {
+    double e = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+        e += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
+    const auto L = d.periods();
+    const auto inv = d.inverse_periods();
+    for (std::size_t k = 0; k < l.size(); ++k) {
+        const auto i = l.first[k], j = l.second[k];
+        const double dx = minimum_image(p.x[i] - p.x[j], L[0], inv[0]);
+        const double dy = minimum_image(p.y[i] - p.y[j], L[1], inv[1]);
+        const double dz = minimum_image(p.z[i] - p.z[j], L[2], inv[2]);
+        const double ov = p.radius[i] + p.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+        if (ov > 0) e += 0.5 * kn * ov * ov;
+    }
+    return e;
+}
+} // namespace
+
+TEST_CASE("elastic frictionless gas in a periodic box conserves energy and momentum", "[conservation]") {
+    // 343 spheres (D = 1 +- 8 %) on a jittered lattice at packing ~0.2, random velocities
+    const double box = 9.8;
+    random_engine rng(7);
+    ParticleData p;
+    std::int64_t id = 1;
+    for (int a = 0; a < 7; ++a)
+        for (int b = 0; b < 7; ++b)
+            for (int c = 0; c < 7; ++c) {
+                const double r = 0.5 * (1.0 + uniform(rng, -0.08, 0.08));
+                p.add(id++, r, sphere_mass(r, 6.0 / std::numbers::pi),
+                      {(a + 0.5) * 1.4, (b + 0.5) * 1.4, (c + 0.5) * 1.4},
+                      {uniform(rng, -1, 1), uniform(rng, -1, 1), uniform(rng, -1, 1)});
+            }
+    MaterialPair elastic{2e5, 1.0, 1.0, 0.0, -1.0};
+    Simulator<FrictionlessSpringDashpot, VerletList, PeriodicBox> sim(p, PeriodicBox({box, box, box}),
+                                                                      MaterialTable(1, elastic, elastic),
+                                                                      SimulationOptions{2e-5}, VerletList(0.15));
+    const Domain d = sim.boundary().domain();
+    auto momentum = [&] {
+        Vec3 m{};
+        for (std::size_t i = 0; i < sim.particles().size(); ++i) m += sim.particles().mass[i] * sim.particles().velocity(i);
+        return m;
+    };
+    const Vec3 p0 = momentum();
+    double scale = 0;
+    for (std::size_t i = 0; i < p.size(); ++i) scale += p.mass[i] * norm(p.velocity(i));
+    const double e0 = total_energy(sim.particles(), sim.pairs(), d, 2e5);
+    double max_dev = 0;
+    std::size_t collisions_seen = 0;
+    for (int block = 0; block < 100; ++block) {
+        sim.run(1000);
+        collisions_seen += sim.contact_count();
+        max_dev = std::max(max_dev, std::abs(total_energy(sim.particles(), sim.pairs(), d, 2e5) - e0) / e0);
+    }
+    CHECK(sim.step_count() == 100000);
+    CHECK(collisions_seen > 50);  // it is a gas that collides, not free flight
+    // velocity Verlet, omega dt = 0.013 per contact: bounded error, no drift
+    CHECK(max_dev < 2e-4);
+    const Vec3 dp = momentum() - p0;
+    CHECK(norm(dp) < 1e-12 * scale);
+}
+
+namespace {
+// Sphere on the floor, undamped, oscillating about its equilibrium overlap m g / k:
+// z(t) = z_eq + A cos(omega t), omega = sqrt(k/m). Returns the max |z - z_exact| over [0, T].
+template <class I>
+double oscillator_error(double dt, double T) {
+    const double k = 2e5, g = 1.0, m = 1.0, r = 0.5;
+    const double z_eq = r - m * g / k, A = 0.5 * m * g / k, omega = std::sqrt(k / m);
+    ParticleData p;
+    p.add(1, r, m, {0, 0, z_eq + A});
+    MaterialPair elastic{k, 1.0, 1.0, 0.0, -1.0};
+    Simulator<FrictionlessSpringDashpot, AllPairs, FloorBoundary, I> sim(p, FloorBoundary({0, 0, -g}),
+                                                                         MaterialTable(1, elastic, elastic),
+                                                                         SimulationOptions{dt, 1, 50.0});
+    double err = 0;
+    const auto steps = static_cast<std::size_t>(std::llround(T / dt));
+    for (std::size_t s = 1; s <= steps; ++s) {
+        sim.step();
+        const double t = static_cast<double>(s) * dt;
+        err = std::max(err, std::abs(sim.particles().z[0] - (z_eq + A * std::cos(omega * t))));
+    }
+    return err;
+}
+} // namespace
+
+TEST_CASE("integrators converge at their order on a harmonic contact", "[integrator]") {
+    const double T = 0.2;  // ~14 periods
+    const double dts[] = {8e-5, 4e-5, 2e-5};
+    std::vector<double> ev, ee;
+    for (double dt : dts) {
+        ev.push_back(oscillator_error<VelocityVerlet>(dt, T));
+        ee.push_back(oscillator_error<SymplecticEuler>(dt, T));
+    }
+    for (int i = 0; i < 2; ++i) {
+        CHECK(std::log2(ev[i] / ev[i + 1]) == Approx(2.0).margin(0.15));
+        CHECK(std::log2(ee[i] / ee[i + 1]) == Approx(1.0).margin(0.15));
+    }
+    CHECK(ev[2] < 1e-3 * 0.5 / 2e5);  // Verlet at the paper's dt: error < 0.1 % of the amplitude
+}
+
+TEST_CASE("run-time checks stop a broken simulation with a clear message", "[checks]") {
+    ChuteParameters c = ChuteParameters::monodisperse();
+    c.length = 6;
+    c.width = 6;
+    c.hold_up = 1;
+    SECTION("NaN velocity") {
+        auto sim = make_chute_simulation(c);
+        sim.run(10);
+        sim.particles().vz[5] = std::nan("");
+        const auto id = sim.particles().id[5];
+        CHECK_THROWS_MATCHES(sim.step(), simulation_error,
+                             Catch::Matchers::Predicate<simulation_error>([&](const simulation_error& e) {
+                                 const std::string m = e.what();
+                                 return m.find(fmt::format("particle id {}", id)) != std::string::npos &&
+                                        m.find("step 11") != std::string::npos && m.find("non-finite") != std::string::npos;
+                             }));
+    }
+    SECTION("particle beyond a side wall") {
+        auto sim = make_chute_simulation(c);
+        sim.particles().vy[3] = -1e5;  // 2 D in one step: crosses y = 0
+        CHECK_THROWS_WITH(sim.step(), Catch::Contains("escaped through the side wall y = 0") &&
+                                          Catch::Contains(fmt::format("particle id {}", sim.particles().id[3])) &&
+                                          Catch::Contains("step 1"));
+    }
+    SECTION("particle through the floor") {
+        auto sim = make_chute_simulation(c);
+        sim.particles().vz[0] = -1e5;
+        CHECK_THROWS_WITH(sim.step(), Catch::Contains("floor z = 0"));
+    }
+}
+
+TEST_CASE("same inputs give the same trajectory", "[determinism]") {
+    ChuteParameters c = ChuteParameters::monodisperse();
+    c.length = 6;
+    c.width = 6;
+    c.hold_up = 2;
+    auto a = make_chute_simulation(c);
+    auto b = make_chute_simulation(c);
+    a.run(3000);
+    b.run(3000);
+    CHECK(a.particles().x == b.particles().x);
+    CHECK(a.particles().vy == b.particles().vy);
+    CHECK(a.particles().wz == b.particles().wz);
+}
