@@ -478,12 +478,20 @@ struct SpherePair {
   double m_L;  ///< mass of a large sphere, > 0
 };
 
-/// Diffusion velocity v_L - v_S from (5.20) (units length/time):
-///   (v_L - v_S)/D_LS = A grad T/T + (m/2)(3 delta_r - 2 delta_m) g/T + n^2/(n_L n_S) grad X
+/// Diffusion velocity v_L - v_S from (5.20), with Fick's sign (units length/time):
+///   (v_L - v_S)/D_LS = -[ A grad T/T + (m/2)(3 delta_r - 2 delta_m) g/T + n^2/(n_L n_S) grad X ]
 /// with A = temperature_gradient_coefficient(c, delta_r, delta_m, which), D_LS from the
 /// consistent (5.5) with g_LS = G(c)/c and r_LS = r_L + r_S, g the gravity vector.
 /// delta_m is taken from the masses (for the same material pass m_L/m_S consistent with
 /// delta_m = 1.5 delta_r, or use the field-level API's same_material switch).
+/// PAPER: (5.4), and with it (5.13), (5.16) and (5.20), is printed without the minus sign
+/// of the Chapman-Enskog / Fick relation v_L - v_S = -(n^2/(n_L n_S)) D_LS (d_L + ...).
+/// As printed, a gradient of X would drive large grains up their own concentration
+/// gradient (anti-diffusion), heavier grains of equal size would rise under gravity and
+/// large grains would move towards higher temperature -- the opposite of what section 1 of
+/// the paper states and of the steady solution (5.23) (X largest where w is smallest). The
+/// overall sign does not change the steady state v_L = v_S used in (5.21)-(5.23); it is
+/// restored here.
 /// PAPER: (5.16)+(5.19) also produce a term 24 G delta_r grad X (from -12 G delta_r grad X
 /// in 5.19) that (5.20) does not print; it is not included (see docs/kinetic_theory.md).
 inline Eigen::Vector3d diffusion_velocity(const LocalState& s, const SpherePair& p,
@@ -507,7 +515,7 @@ inline Eigen::Vector3d diffusion_velocity(const LocalState& s, const SpherePair&
       diffusion_coefficient(n, G / s.c, s.T, p.m_L, p.m_S, p.r_L + p.r_S);
   const double A = temperature_gradient_coefficient(s.c, dr, dm, which, c_M);
   const double B = gravity_coefficient(p.m_L + p.m_S, dr, dm);
-  return D * (A * s.grad_T / s.T + B * g / s.T + n * n / (s.n_L * s.n_S) * s.grad_X);
+  return -D * (A * s.grad_T / s.T + B * g / s.T + n * n / (s.n_L * s.n_S) * s.grad_X);
 }
 
 }  // namespace granular::kinetic_theory

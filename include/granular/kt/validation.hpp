@@ -49,9 +49,13 @@ inline std::string format_number(double v) {
 inline void require_open(std::string_view where, std::string_view name, double v, double lo,
                          double hi, std::string_view range_text = {}) {
   if (!(v > lo && v < hi)) {
-    std::string range = range_text.empty()
-                            ? "(" + format_number(lo) + ", " + format_number(hi) + ")"
-                            : std::string(range_text);
+    std::string range;
+    if (range_text.empty()) {
+      // built by appending: GCC 12 warns falsely (-Wrestrict) on "(" + std::string
+      range.append(1, '(').append(format_number(lo)).append(", ").append(format_number(hi)).append(1, ')');
+    } else {
+      range.assign(range_text);
+    }
     throw_out_of_range(where, name, v, range);
   }
 }
@@ -59,8 +63,11 @@ inline void require_open(std::string_view where, std::string_view name, double v
 /// v must lie in the closed interval [lo, hi]; NaN fails.
 inline void require_closed(std::string_view where, std::string_view name, double v, double lo,
                            double hi) {
-  if (!(v >= lo && v <= hi))
-    throw_out_of_range(where, name, v, "[" + format_number(lo) + ", " + format_number(hi) + "]");
+  if (!(v >= lo && v <= hi)) {
+    std::string range;
+    range.append(1, '[').append(format_number(lo)).append(", ").append(format_number(hi)).append(1, ']');
+    throw_out_of_range(where, name, v, range);
+  }
 }
 
 /// v > 0 and finite.
