@@ -1,0 +1,59 @@
+// Whole-step throughput on a flowing chute state (issue 5 interface):
+//   bench_chute_step --state FILE --steps N --threads T --dt DT
+// loads the state, takes the contact law parameters and geometry from its header, runs N
+// steps and prints timings; the last line is "particle-steps/s: <number>".
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <granular/bench_state.hpp>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+int main(int argc, char** argv) {
+    CLI::App app{"granular: whole-step throughput of the chute simulator"};
+    std::string state = std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt";
+    std::size_t steps = 2000;
+    int threads = 1;
+    double dt = 2e-5, skin = 0.1;
+    app.add_option("--state", state, "state file (header carries the contact parameters)")->check(CLI::ExistingFile);
+    app.add_option("--steps", steps, "number of time steps")->check(CLI::PositiveNumber);
+    app.add_option("--threads", threads, "OpenMP threads")->check(CLI::PositiveNumber);
+    app.add_option("--dt", dt, "time step [sqrt(D/g)]")->check(CLI::PositiveNumber);
+    app.add_option("--skin", skin, "Verlet skin [D]")->check(CLI::PositiveNumber);
+    CLI11_PARSE(app, argc, argv);
+#ifdef _OPENMP
+    omp_set_num_threads(threads);
+#else
+    if (threads != 1) fmt::print(stderr, "warning: built without OpenMP, running on 1 thread\n");
+#endif
+    try {
+        auto setup = granular::setup_from_state_file(state);
+        const std::size_t n = setup.state.particles.size();
+        granular::ChuteSimulation sim(std::move(setup.state.particles),
+                                      granular::ChuteBoundary(setup.length, setup.width, setup.angle), setup.materials,
+                                      granular::SimulationOptions{dt}, granular::VerletList(skin));
+        const std::size_t rebuilds0 = sim.neighbours().rebuild_count();
+        const auto t0 = std::chrono::steady_clock::now();
+        sim.run(steps);
+        const auto t1 = std::chrono::steady_clock::now();
+        const double s = std::chrono::duration<double>(t1 - t0).count();
+        fmt::print("state: {} ({} particles, L = {}, W = {}, theta = {})\n", state, n, setup.length, setup.width,
+                   setup.angle);
+        fmt::print("threads: {}  steps: {}  dt: {:g}  skin: {:g}\n", threads, steps, dt, skin);
+        fmt::print("contacts (last step): {} particle-particle, {} wall\n", sim.contact_count(),
+                   sim.wall_contact_count());
+        fmt::print("neighbour-list rebuilds: {} (every {:.1f} steps)\n", sim.neighbours().rebuild_count() - rebuilds0,
+                   static_cast<double>(steps) / static_cast<double>(std::max<std::size_t>(1, sim.neighbours().rebuild_count() - rebuilds0)));
+        fmt::print("time per step: {:.3f} us\n", 1e6 * s / static_cast<double>(steps));
+        fmt::print("particle-steps/s: {:.4g}\n", static_cast<double>(n) * static_cast<double>(steps) / s);
+    } catch (const std::exception& e) {
+        fmt::print(stderr, "error: {}\n", e.what());
+        return 1;
+    }
+    return 0;
+}

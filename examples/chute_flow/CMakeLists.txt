@@ -1,0 +1,8 @@
+find_package(CLI11 CONFIG QUIET)
+if(NOT CLI11_FOUND)
+  message(FATAL_ERROR "granular: CLI11 not found. Install the Debian package: apt-get install libcli11-dev")
+endif()
+add_executable(granular-chute main.cpp)
+target_link_libraries(granular-chute PRIVATE granular::granular granular_warnings CLI11::CLI11)
+target_compile_definitions(granular-chute PRIVATE GRANULAR_SCRIPTS_DIR="${PROJECT_SOURCE_DIR}/scripts")
+install(TARGETS granular-chute RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

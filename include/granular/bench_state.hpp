@@ -1,0 +1,36 @@
+#pragma once
+// Set up a chute simulation from a state file whose header carries the contact parameters
+// and geometry, in the format of ../shared/bench/chute35_mono_state.txt (LAMMPS-made):
+//   "particle-particle: en = .. et = .. kn = .." / "mu = .." and "particle-wall: ..." lines,
+//   "L = ..", "W = ..", "theta = ..".
+#include <cmath>
+#include <string>
+
+#include <fmt/format.h>
+
+#include "granular/chute.hpp"
+
+namespace granular {
+
+struct StateSetup {
+    StateFile state;
+    MaterialTable materials;
+    double length, width, angle;
+};
+
+inline StateSetup setup_from_state_file(const std::string& path) {
+    StateFile s = read_state(path);
+    auto need = [&](const char* key, std::size_t occurrence) {
+        const double v = header_value(s.header, key, occurrence);
+        if (!std::isfinite(v))
+            throw file_error(fmt::format("{}: header has no '{} = <number>' (occurrence {})", path, key, occurrence + 1));
+        return v;
+    };
+    MaterialPair pp{need("kn", 0), need("en", 0), need("et", 0), need("mu", 0), -1.0};
+    MaterialPair pw{need("kn", 1), need("en", 1), need("et", 1), need("mu", 1), -1.0};
+    const int species = std::max(1, s.particles.species_count());
+    const double length = need("L", 0), width = need("W", 0), angle = need("theta", 0);
+    return {std::move(s), MaterialTable(species, pp, pw), length, width, angle};
+}
+
+} // namespace granular
