@@ -13,6 +13,7 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <numbers>
 #include <span>
 #include <string>
@@ -85,6 +86,7 @@ class CoarseGrainer {
     double averaged = 1.0;
     for (int a : C::averaged_axes) averaged *= domain_.axis(a).length;
     inv_averaged_length_ = 1.0 / averaged;
+    build_wall_tables();
   }
 
   [[nodiscard]] const Grid& grid() const noexcept { return grid_; }
@@ -114,44 +116,67 @@ class CoarseGrainer {
       if ((ax.wall_at_lower && p < c) || (ax.wall_at_upper && ax.length - p < c)) near = true;
     }
     if (!near) return 1.0;
+    // signed distances (positive: centre inside) to the walls within c
+    std::array<double, 6> dist{};
+    int walls = 0;
+    for (int d = 0; d < C::dimension; ++d) {
+      const int a = C::resolved_axes[static_cast<std::size_t>(d)];
+      const AxisExtent& ax = domain_.axis(a);
+      if (ax.periodic) continue;
+      const double p = position[static_cast<std::size_t>(a)];
+      if (ax.wall_at_lower && p < c) dist[static_cast<std::size_t>(walls++)] = p;
+      if (ax.wall_at_upper && ax.length - p < c) dist[static_cast<std::size_t>(walls++)] = ax.length - p;
+    }
     if constexpr (C::dimension == 1) {
-      const AxisExtent& ax = domain_.axis(C::resolved_axes[0]);
-      const double p = position[static_cast<std::size_t>(C::resolved_axes[0])];
-      double inside = 1.0;
-      if (ax.wall_at_lower) inside -= lost_mass_fraction_1d<K>(p, c);
-      if (ax.wall_at_upper) inside -= lost_mass_fraction_1d<K>(ax.length - p, c);
+      double inside = 1.0;  // the two lost tails lie on opposite sides: they never overlap
+      for (int w = 0; w < walls; ++w) inside -= lost_mass_fraction_1d<K>(dist[static_cast<std::size_t>(w)], c);
       return std::max(inside, 0.0);
-    } else if constexpr (C::dimension == 2) {
-      constexpr int n_angles = 1024;
-      double sum = 0.0;
-      for (int k = 0; k < n_angles; ++k) {
-        const double th = 2.0 * std::numbers::pi * (k + 0.5) / n_angles;
-        sum += ray_mass(position, {std::cos(th), std::sin(th), 0.0});
-      }
-      return sum / n_angles;
     } else {
-      constexpr int n_mu = 64, n_phi = 128;
-      double sum = 0.0;
-      for (int i = 0; i < n_mu; ++i) {
-        const double mu = -1.0 + 2.0 * (i + 0.5) / n_mu;
-        const double st = std::sqrt(1.0 - mu * mu);
-        for (int k = 0; k < n_phi; ++k) {
-          const double ph = 2.0 * std::numbers::pi * (k + 0.5) / n_phi;
-          sum += ray_mass(position, {st * std::cos(ph), st * std::sin(ph), mu});
-        }
-      }
-      return sum / (n_mu * n_phi);
+      if (walls == 1) return 1.0 - half_space_loss(dist[0] / c);
+      double sum = 0.0;  // several walls (a corner): angular quadrature of the radial mass
+      for (const auto& u : directions_) sum += ray_mass(position, u);
+      return sum / static_cast<double>(directions_.size());
+    }
+  }
+
+  /// Fraction of the d-dimensional kernel beyond one plane at signed distance δ·c from its centre
+  /// (tabulated at construction from  ∫_δ^1 ρ_d(s) A_d(δ/s) ds,  ρ_d the radial mass density,
+  /// A_2(x) = arccos(x)/π, A_3(x) = (1 − x)/2; linear interpolation, error < 1e-7).
+  [[nodiscard]] double half_space_loss(double delta) const noexcept {
+    if constexpr (C::dimension == 1) {
+      return lost_mass_fraction_1d<K>(delta, 1.0);
+    } else {
+      if (delta < 0.0) return 1.0 - half_space_loss(-delta);
+      if (delta >= 1.0) return 0.0;
+      const double t = delta * static_cast<double>(loss_table_.size() - 1);
+      const auto i = static_cast<std::size_t>(t);
+      if (i + 1 >= loss_table_.size()) return loss_table_.back();
+      const double f = t - static_cast<double>(i);
+      return (1.0 - f) * loss_table_[i] + f * loss_table_[i + 1];
     }
   }
 
   /// Raw moments of one snapshot on the grid.  Validates the particle spans.
   [[nodiscard]] RawMoments moments(const ParticleSpans& particles) const {
+    RawMoments raw;
+    moments(particles, raw);
+    return raw;
+  }
+
+  /// Same, into `raw` (its storage is reused: no allocation when called repeatedly).
+  void moments(const ParticleSpans& particles, RawMoments& raw) const {
     particles.validate();
-    RawMoments raw(grid_.size(), mean_velocity(particles));
+    raw.points = grid_.size();
+    raw.reference_velocity = mean_velocity(particles);
+    for (auto& sp : raw.species) sp.assign(grid_.size() * moments_per_point, 0.0);
     const double c = params_.cutoff, c2 = c * c, inv_c = 1.0 / c;
     std::array<std::vector<std::size_t>, 3> idx;
     std::array<std::vector<double>, 3> d2;
-    for (std::size_t p = 0; p < particles.size(); ++p) {
+    std::vector<double> phi_run;  // kernel values along one run of the fastest axis
+    // visit the particles in spatial order (cells of size c in the resolved coordinates) so that
+    // consecutive particles update the same grid rows while they are still in cache
+    const std::vector<std::size_t> order = spatial_order(particles);
+    for (const std::size_t p : order) {
       std::array<double, moments_per_point> q{};
       if (!particle_weights(particles, p, raw.reference_velocity, q)) continue;
       const std::array<double, 3> pos{particles.x[p], particles.y[p], particles.z[p]};
@@ -163,37 +188,44 @@ class CoarseGrainer {
       }
       if (empty) continue;
       double* base = raw.species[static_cast<std::size_t>(particles.species[p])].data();
-      auto deposit = [&](std::size_t g, double r2) {
-        if (r2 >= c2) return;
-        const double phi = norm_ * K::profile(std::sqrt(r2) * inv_c);
-        double* r = base + g * moments_per_point;
-        for (std::size_t k = 0; k < moments_per_point; ++k) r[k] += phi * q[k];
+      const double q0 = q[0], q1 = q[1], q2 = q[2], q3 = q[3], q4 = q[4], q5 = q[5];  // locals: no aliasing
+      const double q6 = q[6], q7 = q[7], q8 = q[8], q9 = q[9], q10 = q[10], q11 = q[11];
+      const std::size_t last = static_cast<std::size_t>(C::dimension - 1);
+      const auto& zi = idx[last];
+      const auto& zd = d2[last];
+      // deposit along the fastest axis, for the points with r² = r2_rest + zd[b] < c²
+      auto deposit_run = [&](std::size_t offset, double r2_rest) {
+        const double room = c2 - r2_rest;
+        if (room <= 0.0) return;
+        std::size_t b0 = 0, b1 = zd.size();
+        while (b0 < b1 && zd[b0] >= room) ++b0;
+        while (b1 > b0 && zd[b1 - 1] >= room) --b1;
+        if (b0 == b1) return;
+        for (std::size_t b = b0; b < b1; ++b) phi_run[b] = norm_ * K::profile(std::sqrt(r2_rest + zd[b]) * inv_c);
+        const bool contiguous = zi[b1 - 1] - zi[b0] == b1 - 1 - b0;  // no periodic wrap inside the run
+        for (std::size_t b = b0; b < b1; ++b) {
+          double* __restrict out = base + (offset + (contiguous ? zi[b0] + (b - b0) : zi[b])) * moments_per_point;
+          const double w = phi_run[b];
+          out[0] += w * q0; out[1] += w * q1; out[2] += w * q2; out[3] += w * q3;
+          out[4] += w * q4; out[5] += w * q5; out[6] += w * q6; out[7] += w * q7;
+          out[8] += w * q8; out[9] += w * q9; out[10] += w * q10; out[11] += w * q11;
+        }
       };
+      if (phi_run.size() < zd.size()) phi_run.resize(zd.size());
       if constexpr (C::dimension == 1) {
-        for (std::size_t a = 0; a < idx[0].size(); ++a) deposit(idx[0][a], d2[0][a]);
+        deposit_run(0, 0.0);
       } else if constexpr (C::dimension == 2) {
         const std::size_t n1 = grid_.count[1];
-        for (std::size_t a = 0; a < idx[0].size(); ++a) {
-          const std::size_t row = idx[0][a] * n1;
-          const double ra = d2[0][a];
-          if (ra >= c2) continue;
-          for (std::size_t b = 0; b < idx[1].size(); ++b) deposit(row + idx[1][b], ra + d2[1][b]);
-        }
+        for (std::size_t a = 0; a < idx[0].size(); ++a) deposit_run(idx[0][a] * n1, d2[0][a]);
       } else {
         const std::size_t n1 = grid_.count[1], n2 = grid_.count[2];
         for (std::size_t a = 0; a < idx[0].size(); ++a) {
           const double ra = d2[0][a];
           if (ra >= c2) continue;
-          for (std::size_t b = 0; b < idx[1].size(); ++b) {
-            const double rab = ra + d2[1][b];
-            if (rab >= c2) continue;
-            const std::size_t row = (idx[0][a] * n1 + idx[1][b]) * n2;
-            for (std::size_t e = 0; e < idx[2].size(); ++e) deposit(row + idx[2][e], rab + d2[2][e]);
-          }
+          for (std::size_t b = 0; b < idx[1].size(); ++b) deposit_run((idx[0][a] * n1 + idx[1][b]) * n2, ra + d2[1][b]);
         }
       }
     }
-    return raw;
   }
 
   /// Raw moments at arbitrary points (resolved coordinates, e.g. (y, z) for YZ); brute force over
@@ -293,6 +325,27 @@ class CoarseGrainer {
     return true;
   }
 
+  /// Particle indices sorted by the cell (size c, resolved coordinates) that contains them.
+  [[nodiscard]] std::vector<std::size_t> spatial_order(const ParticleSpans& P) const {
+    const std::size_t n = P.size();
+    std::vector<std::uint64_t> key(n);
+    const double inv = 1.0 / params_.cutoff;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::array<double, 3> pos{P.x[i], P.y[i], P.z[i]};
+      std::uint64_t k = 0;
+      for (int d = 0; d < C::dimension; ++d) {
+        const double v = pos[static_cast<std::size_t>(C::resolved_axes[static_cast<std::size_t>(d)])] * inv;
+        const double clamped = std::clamp(v + 1048576.0, 0.0, 2097151.0);  // 21 bits per axis
+        k = (k << 21) | static_cast<std::uint64_t>(clamped);
+      }
+      key[i] = k;
+    }
+    std::vector<std::size_t> order(n);
+    for (std::size_t i = 0; i < n; ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return key[a] < key[b] || (key[a] == key[b] && a < b); });
+    return order;
+  }
+
   /// Grid indices (wrapped for periodic axes) within c of `pos` along resolved dimension d, with
   /// the squared distances (periodic images appear as unwrapped indices).
   void support_1d(int d, double pos, std::vector<std::size_t>& idx, std::vector<double>& d2) const {
@@ -320,8 +373,70 @@ class CoarseGrainer {
     }
   }
 
+  void build_wall_tables() {
+    if constexpr (C::dimension >= 2) {
+      using std::numbers::pi;
+      // directions for the corner quadrature: 2-D 1024 angles; 3-D 64 (cos θ) × 128 (φ) cells
+      if constexpr (C::dimension == 2) {
+        constexpr int n = 1024;
+        for (int k = 0; k < n; ++k) {
+          const double th = 2.0 * pi * (k + 0.5) / n;
+          directions_.push_back({std::cos(th), std::sin(th), 0.0});
+        }
+      } else {
+        constexpr int n_mu = 64, n_phi = 128;
+        for (int i = 0; i < n_mu; ++i) {
+          const double mu = -1.0 + 2.0 * (i + 0.5) / n_mu, st = std::sqrt(1.0 - mu * mu);
+          for (int k = 0; k < n_phi; ++k) {
+            const double ph = 2.0 * pi * (k + 0.5) / n_phi;
+            directions_.push_back({st * std::cos(ph), st * std::sin(ph), mu});
+          }
+        }
+      }
+      // half-space loss table: ∫_δ^1 ρ(s) A(δ/s) ds with s = δ + (1 − δ) t² (smooths s = δ), 48-point GL
+      constexpr int n_gl = 48;
+      std::array<double, n_gl> gx{}, gw{};
+      for (int i = 0; i < n_gl; ++i) {  // Gauss–Legendre on [0, 1]
+        double t = std::cos(pi * (i + 0.75) / (n_gl + 0.5)), dp = 0.0;
+        for (int it = 0; it < 100; ++it) {
+          double p0 = 1.0, p1 = t;
+          for (int k = 2; k <= n_gl; ++k) {
+            const double p2 = ((2.0 * k - 1.0) * t * p1 - (k - 1.0) * p0) / k;
+            p0 = p1;
+            p1 = p2;
+          }
+          dp = n_gl * (t * p1 - p0) / (t * t - 1.0);
+          const double dt = p1 / dp;
+          t -= dt;
+          if (std::abs(dt) < 1e-15) break;
+        }
+        gx[static_cast<std::size_t>(i)] = 0.5 * (t + 1.0);
+        gw[static_cast<std::size_t>(i)] = 1.0 / ((1.0 - t * t) * dp * dp);
+      }
+      const double surface = C::dimension == 2 ? 2.0 * pi : 4.0 * pi;
+      const double nc = K::template normalisation<C::dimension>(1.0);  // A_d for c = 1
+      constexpr std::size_t n_table = 2049;
+      loss_table_.assign(n_table, 0.0);
+      for (std::size_t i = 0; i + 1 < n_table; ++i) {
+        const double delta = static_cast<double>(i) / static_cast<double>(n_table - 1);
+        double sum = 0.0;
+        for (int k = 0; k < n_gl; ++k) {
+          const double t = gx[static_cast<std::size_t>(k)];
+          const double s = delta + (1.0 - delta) * t * t, ds = 2.0 * (1.0 - delta) * t;
+          const double rho = nc * K::profile(s) * surface * (C::dimension == 2 ? s : s * s);
+          const double x = s > 0.0 ? std::min(1.0, delta / s) : 0.0;
+          const double frac = C::dimension == 2 ? std::acos(x) / pi : 0.5 * (1.0 - x);
+          sum += gw[static_cast<std::size_t>(k)] * rho * frac * ds;
+        }
+        loss_table_[i] = sum;
+      }
+    }
+  }
+
   Domain domain_;
   CoarseGrainingParameters params_;
+  std::vector<std::array<double, 3>> directions_;
+  std::vector<double> loss_table_;
   Grid grid_;
   double norm_ = 0.0;
   double inv_averaged_length_ = 1.0;

@@ -69,10 +69,13 @@ struct RawMoments {
   }
   /// Add `other` (same points), first shifting a copy to this reference velocity.
   RawMoments& add(const RawMoments& other) {
-    RawMoments o = other;
-    o.shift_reference(reference_velocity);
+    if (other.reference_velocity != reference_velocity) {
+      RawMoments o = other;
+      o.shift_reference(reference_velocity);
+      return add(o);
+    }
     for (std::size_t s = 0; s < 2; ++s)
-      for (std::size_t k = 0; k < species[s].size(); ++k) species[s][k] += o.species[s][k];
+      for (std::size_t k = 0; k < species[s].size(); ++k) species[s][k] += other.species[s][k];
     return *this;
   }
   RawMoments& scale(double f) {

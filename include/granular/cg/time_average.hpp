@@ -77,7 +77,10 @@ class TimeAverage {
   }
   /// Coarse-grain `particles` with `cg` and add the snapshot.
   template <class C, class K>
-  void add(const CoarseGrainer<C, K>& cg, const ParticleSpans& particles) { add(cg.moments(particles)); }
+  void add(const CoarseGrainer<C, K>& cg, const ParticleSpans& particles) {
+    cg.moments(particles, scratch_);
+    add(scratch_);
+  }
 
   [[nodiscard]] std::size_t snapshots() const noexcept { return snapshots_; }
   [[nodiscard]] std::size_t completed_blocks() const noexcept { return blocks_; }
@@ -125,7 +128,7 @@ class TimeAverage {
   Grid grid_;
   CoarseGrainingMetadata metadata_;
   std::size_t per_block_;
-  RawMoments total_, block_;
+  RawMoments total_, block_, scratch_;
   std::size_t snapshots_ = 0, in_block_ = 0, blocks_ = 0;
   Fields block_mean_, block_m2_;
 };
