@@ -600,7 +600,7 @@ Particles synthetic_chute(bool two_species, std::uint32_t seed) {
   std::normal_distribution<double> g(0, 1);
   Particles P;
   const double L = 20, W = 40;
-  for (int i = 0; i < 9000; ++i) {
+  for (int i = 0; i < 3000; ++i) {
     const double y = 0.5 + 39 * u(rng);
     const double core = std::exp(-std::pow((y - 20) / 12, 2));
     const double z = 0.5 + (2 + 6 * core) * u(rng) + (u(rng) < 0.15 ? 6 * u(rng) : 0);
