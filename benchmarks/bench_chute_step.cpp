@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
         const std::size_t n = setup.state.particles.size();
         granular::ChuteSimulation sim(std::move(setup.state.particles),
                                       granular::ChuteBoundary(setup.length, setup.width, setup.angle), setup.materials,
-                                      granular::SimulationOptions{dt}, granular::VerletList(skin));
+                                      granular::SimulationOptions{dt, 1, 50.0, threads}, granular::VerletList(skin));
         const std::size_t rebuilds0 = sim.neighbours().rebuild_count();
         const auto t0 = std::chrono::steady_clock::now();
         sim.run(steps);

@@ -154,3 +154,30 @@ TEST_CASE("same inputs give the same trajectory", "[determinism]") {
     CHECK(a.particles().vy == b.particles().vy);
     CHECK(a.particles().wz == b.particles().wz);
 }
+
+TEST_CASE("trajectory does not depend on the thread count", "[determinism][threads]") {
+    // a bed settling on a 10 deg incline: many sustained contacts
+    ChuteParameters c = ChuteParameters::monodisperse();
+    c.length = 6;
+    c.width = 8;
+    c.hold_up = 2;
+    c.angle = 10;
+    c.drop_height = 0;
+    c.lattice_gap = 0;
+    c.lattice_jitter = 0;
+    c.initial_velocity = 0;
+    auto gg = paper_grain_grain();
+    gg.normal_restitution = 0.5;
+    const MaterialTable m(2, gg, paper_grain_wall());
+    SimulationOptions one{8e-5, 1, 50.0, 1}, two{8e-5, 1, 50.0, 2};
+    auto a = make_chute_simulation(c, m, one);
+    auto b = make_chute_simulation(c, m, two);
+    a.run(15000);
+    b.run(15000);
+    REQUIRE(a.contact_count() > 10);
+    CHECK(a.contact_count() == b.contact_count());
+    CHECK(a.particles().x == b.particles().x);
+    CHECK(a.particles().vz == b.particles().vz);
+    CHECK(a.particles().wy == b.particles().wy);
+    CHECK(a.pairs().history == b.pairs().history);
+}

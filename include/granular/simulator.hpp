@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -30,6 +31,9 @@ struct SimulationOptions {
     double time_step = 2.0e-5;          ///< dt [sqrt(D/g)], paper value
     int check_every = 1;                ///< run-time checks every this many steps (0: never)
     double time_step_safety = 50.0;     ///< dt must be <= t_c / this, t_c of the stiffest contact
+    /// OpenMP threads for the pair forces (1: single-pass serial loop). Results are
+    /// bit-identical for every thread count: each particle sums its pairs in pair order.
+    int threads = 1;
 };
 
 template <ContactModel Contact, NeighbourSearch Neighbours, Boundary Bound, Integrator Integ = VelocityVerlet>
@@ -47,6 +51,7 @@ public:
                 "species = {} is outside the allowed range [0, {}] of the material table",
                 p_.species_count() - 1, materials.species_count() - 1));
         require_range("check_every", options_.check_every, 0, bound::closed, 1e9, bound::closed);
+        require_range("threads", options_.threads, 1, bound::closed, 1024, bound::closed);
         validate_time_step(materials);
         wall_history_.assign(boundary_.walls().size(), std::vector<Vec3>(p_.size()));
         boundary_.wrap(p_);
@@ -146,12 +151,89 @@ private:
             p_.tz[i] = 0.0;
         }
         const Domain domain = boundary_.domain();
-        neighbours_.update(p_, domain, pairs_);
-        pair_forces(domain);
+        const bool rebuilt = neighbours_.update(p_, domain, pairs_);
+        if (options_.threads > 1) pair_forces(domain, rebuilt);
+        else pair_forces_serial(domain);
         wall_forces();
     }
 
-    void pair_forces(const Domain& domain) {
+    // Pair contacts in two passes so that threads never write to the same particle and the
+    // result does not depend on the thread count: (1) each pair's force and n x F_t into
+    // arrays parallel to the list; (2) each particle sums its pairs in increasing pair order
+    // (the order a serial loop over pairs would use), through an incidence list rebuilt with
+    // the neighbour list.
+    void pair_forces(const Domain& domain, bool rebuilt) {
+        if (rebuilt || incidence_.size() != 2 * pairs_.size() || incidence_start_.size() != p_.size() + 1)
+            build_incidence();
+        const auto L = domain.periods();
+        const auto inv = domain.inverse_periods();
+        const double dt = options_.time_step;
+        const int S = tables_.species_count;
+        const auto* params = tables_.pair.data();
+        const std::size_t np = pairs_.size();
+        pair_force_.resize(np);
+        pair_torque_.resize(np);
+        const auto* first = pairs_.first.data();
+        const auto* second = pairs_.second.data();
+        Vec3* hist = pairs_.history.data();
+        Vec3* pf = pair_force_.data();
+        Vec3* pt = pair_torque_.data();
+        const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
+        const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
+        const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
+        const double *rad = p_.radius.data(), *mass = p_.mass.data();
+        const int* sp = p_.species.data();
+        std::size_t contacts = 0;
+#pragma omp parallel for schedule(static) reduction(+ : contacts) num_threads(options_.threads)
+        for (std::size_t k = 0; k < np; ++k) {
+            const std::size_t i = first[k], j = second[k];
+            const double dx = minimum_image(x[i] - x[j], L[0], inv[0]);
+            const double dy = minimum_image(y[i] - y[j], L[1], inv[1]);
+            const double dz = minimum_image(z[i] - z[j], L[2], inv[2]);
+            const double r2 = dx * dx + dy * dy + dz * dz;
+            const double ri = rad[i], rj = rad[j], rsum = ri + rj;
+            if (r2 >= rsum * rsum) {
+                hist[k] = Vec3{};
+                pf[k] = Vec3{};
+                pt[k] = Vec3{};
+                continue;
+            }
+            ++contacts;
+            const double d = std::sqrt(r2);
+            const double inv_d = 1.0 / d;
+            const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
+            const Vec3 wsum{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j], ri * wz[i] + rj * wz[j]};
+            const Vec3 vrel = Vec3{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]} - cross(wsum, n);
+            const double mi = mass[i], mj = mass[j];
+            const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
+            const ContactForce f = Contact::evaluate(params[sp[i] * S + sp[j]], kin, hist[k], dt);
+            pf[k] = f.force;
+            pt[k] = cross(n, f.tangential);  // torque on either body: -r n x F_t
+        }
+        contacts_ = contacts;
+        const std::size_t n = p_.size();
+        const auto* start = incidence_start_.data();
+        const auto* inc = incidence_.data();
+        double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
+        double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
+#pragma omp parallel for schedule(static) num_threads(options_.threads)
+        for (std::size_t i = 0; i < n; ++i) {
+            double fxi = fx[i], fyi = fy[i], fzi = fz[i], txi = tx[i], tyi = ty[i], tzi = tz[i];
+            const double ri = rad[i];
+            for (auto q = start[i]; q < start[i + 1]; ++q) {
+                const std::size_t k = inc[q];
+                if (first[k] == i) { fxi += pf[k].x; fyi += pf[k].y; fzi += pf[k].z; }
+                else { fxi -= pf[k].x; fyi -= pf[k].y; fzi -= pf[k].z; }
+                txi -= ri * pt[k].x; tyi -= ri * pt[k].y; tzi -= ri * pt[k].z;
+            }
+            fx[i] = fxi; fy[i] = fyi; fz[i] = fzi; tx[i] = txi; ty[i] = tyi; tz[i] = tzi;
+        }
+    }
+
+    /// One pass over the pairs, scattering into both particles: fastest on one thread. Sums each
+    /// particle's contributions in increasing pair order, exactly as the two-pass parallel
+    /// version does, so both give bit-identical results.
+    void pair_forces_serial(const Domain& domain) {
         const auto L = domain.periods();
         const auto inv = domain.inverse_periods();
         const double dt = options_.time_step;
@@ -161,7 +243,7 @@ private:
         const auto* first = pairs_.first.data();
         const auto* second = pairs_.second.data();
         Vec3* hist = pairs_.history.data();
-        double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
+        const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
         const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
         const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
@@ -196,6 +278,23 @@ private:
             tx[j] -= rj * nxf.x; ty[j] -= rj * nxf.y; tz[j] -= rj * nxf.z;
         }
         contacts_ = contacts;
+    }
+
+    /// For each particle, the pairs it belongs to, in increasing pair index (counting sort).
+    void build_incidence() {
+        const std::size_t n = p_.size(), np = pairs_.size();
+        incidence_start_.assign(n + 1, 0);
+        for (std::size_t k = 0; k < np; ++k) {
+            ++incidence_start_[pairs_.first[k] + 1];
+            ++incidence_start_[pairs_.second[k] + 1];
+        }
+        for (std::size_t i = 0; i < n; ++i) incidence_start_[i + 1] += incidence_start_[i];
+        incidence_.resize(2 * np);
+        incidence_cursor_.assign(incidence_start_.begin(), incidence_start_.end() - 1);
+        for (std::size_t k = 0; k < np; ++k) {
+            incidence_[incidence_cursor_[pairs_.first[k]]++] = static_cast<std::uint32_t>(k);
+            incidence_[incidence_cursor_[pairs_.second[k]]++] = static_cast<std::uint32_t>(k);
+        }
     }
 
     void wall_forces() {
@@ -265,6 +364,8 @@ private:
     Integ integrator_;
     PairList pairs_;
     std::vector<std::vector<Vec3>> wall_history_;
+    std::vector<Vec3> pair_force_, pair_torque_;
+    std::vector<std::uint32_t> incidence_start_, incidence_, incidence_cursor_;
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;
     std::size_t contacts_ = 0, wall_contacts_ = 0;
