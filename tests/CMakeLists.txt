@@ -19,3 +19,17 @@ foreach(src IN LISTS granular_test_sources)
     GRANULAR_BINARY_DIR="${PROJECT_BINARY_DIR}")
   catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
 endforeach()
+
+# The CMake package: install into a scratch prefix, then build a consumer with find_package,
+# and another with add_subdirectory. The consumer includes only <granular/chute.hpp>.
+set(pkg_dir ${CMAKE_CURRENT_BINARY_DIR}/package_test)
+add_test(NAME package:find_package
+  COMMAND ${CMAKE_COMMAND} -E env --unset=MAKEFLAGS sh -c
+    "${CMAKE_COMMAND} --install '${PROJECT_BINARY_DIR}' --prefix '${pkg_dir}/prefix' > /dev/null && \
+     ${CMAKE_COMMAND} -S '${CMAKE_CURRENT_SOURCE_DIR}/package' -B '${pkg_dir}/find' -DCMAKE_PREFIX_PATH='${pkg_dir}/prefix' > /dev/null && \
+     ${CMAKE_COMMAND} --build '${pkg_dir}/find' && '${pkg_dir}/find/consumer'")
+add_test(NAME package:add_subdirectory
+  COMMAND sh -c
+    "${CMAKE_COMMAND} -S '${CMAKE_CURRENT_SOURCE_DIR}/package' -B '${pkg_dir}/subdir' -DUSE_SUBDIRECTORY=ON -DGRANULAR_SOURCE='${PROJECT_SOURCE_DIR}' > /dev/null && \
+     ${CMAKE_COMMAND} --build '${pkg_dir}/subdir' && '${pkg_dir}/subdir/consumer'")
+set_tests_properties(package:find_package package:add_subdirectory PROPERTIES TIMEOUT 300)
