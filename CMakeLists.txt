@@ -33,6 +33,10 @@ target_include_directories(granular INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(granular INTERFACE Eigen3::Eigen fmt::fmt)
+# Reproducibility: no fused multiply-add contraction, so the result of a force sum does not
+# depend on how the compiler inlined it (the serial and threaded pair loops, and builds with
+# and without -march=native on FMA hardware, then give bit-identical trajectories).
+target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-ffp-contract=off>)
 if(OpenMP_CXX_FOUND)
   target_link_libraries(granular INTERFACE OpenMP::OpenMP_CXX)
 endif()

@@ -8,6 +8,7 @@
 // run-time checks (NaN/Inf, particle beyond a wall). Contact history lives in the PairList
 // (pairs) and in one array per wall (particle-wall contacts), both contiguous.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -157,6 +158,53 @@ private:
         wall_forces();
     }
 
+    /// Everything the per-pair kernel reads, gathered once per force evaluation.
+    struct PairView {
+        const PairList::index_type *first, *second;
+        Vec3* history;
+        const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *mass;
+        const int* species;
+        const parameters* params;
+        int species_count;
+        std::array<double, 3> period, inv_period;
+        double dt;
+    };
+    PairView pair_view(const Domain& domain) noexcept {
+        return {pairs_.first.data(), pairs_.second.data(), pairs_.history.data(), p_.x.data(), p_.y.data(),
+                p_.z.data(), p_.vx.data(), p_.vy.data(), p_.vz.data(), p_.wx.data(), p_.wy.data(), p_.wz.data(),
+                p_.radius.data(), p_.mass.data(), p_.species.data(), tables_.pair.data(), tables_.species_count,
+                domain.periods(), domain.inverse_periods(), options_.time_step};
+    }
+
+    /// The per-pair kernel: geometry, contact-point velocity, contact law. Returns false (and
+    /// drops the history) when pair k is not touching; otherwise the force on `first` and
+    /// n x F_t, from which the torque on either body is -r n x F_t.
+    [[gnu::always_inline]] static inline bool pair_contact(const PairView& v, std::size_t k, Vec3& force,
+                                                           Vec3& n_cross_ft) noexcept {
+        const std::size_t i = v.first[k], j = v.second[k];
+        const double dx = minimum_image(v.x[i] - v.x[j], v.period[0], v.inv_period[0]);
+        const double dy = minimum_image(v.y[i] - v.y[j], v.period[1], v.inv_period[1]);
+        const double dz = minimum_image(v.z[i] - v.z[j], v.period[2], v.inv_period[2]);
+        const double r2 = dx * dx + dy * dy + dz * dz;
+        const double ri = v.radius[i], rj = v.radius[j], rsum = ri + rj;
+        if (r2 >= rsum * rsum) {
+            v.history[k] = Vec3{};
+            return false;
+        }
+        const double d = std::sqrt(r2);
+        const double inv_d = 1.0 / d;
+        const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
+        const Vec3 wsum{ri * v.wx[i] + rj * v.wx[j], ri * v.wy[i] + rj * v.wy[j], ri * v.wz[i] + rj * v.wz[j]};
+        const Vec3 vrel = Vec3{v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]} - cross(wsum, n);
+        const double mi = v.mass[i], mj = v.mass[j];
+        const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
+        const ContactForce f =
+            Contact::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, v.history[k], v.dt);
+        force = f.force;
+        n_cross_ft = cross(n, f.tangential);
+        return true;
+    }
+
     // Pair contacts in two passes so that threads never write to the same particle and the
     // result does not depend on the thread count: (1) each pair's force and n x F_t into
     // arrays parallel to the list; (2) each particle sums its pairs in increasing pair order
@@ -165,55 +213,24 @@ private:
     void pair_forces(const Domain& domain, bool rebuilt) {
         if (rebuilt || incidence_.size() != 2 * pairs_.size() || incidence_start_.size() != p_.size() + 1)
             build_incidence();
-        const auto L = domain.periods();
-        const auto inv = domain.inverse_periods();
-        const double dt = options_.time_step;
-        const int S = tables_.species_count;
-        const auto* params = tables_.pair.data();
+        const PairView v = pair_view(domain);
         const std::size_t np = pairs_.size();
         pair_force_.resize(np);
         pair_torque_.resize(np);
-        const auto* first = pairs_.first.data();
-        const auto* second = pairs_.second.data();
-        Vec3* hist = pairs_.history.data();
         Vec3* pf = pair_force_.data();
         Vec3* pt = pair_torque_.data();
-        const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
-        const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
-        const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
-        const double *rad = p_.radius.data(), *mass = p_.mass.data();
-        const int* sp = p_.species.data();
         std::size_t contacts = 0;
 #pragma omp parallel for schedule(static) reduction(+ : contacts) num_threads(options_.threads)
         for (std::size_t k = 0; k < np; ++k) {
-            const std::size_t i = first[k], j = second[k];
-            const double dx = minimum_image(x[i] - x[j], L[0], inv[0]);
-            const double dy = minimum_image(y[i] - y[j], L[1], inv[1]);
-            const double dz = minimum_image(z[i] - z[j], L[2], inv[2]);
-            const double r2 = dx * dx + dy * dy + dz * dz;
-            const double ri = rad[i], rj = rad[j], rsum = ri + rj;
-            if (r2 >= rsum * rsum) {
-                hist[k] = Vec3{};
-                pf[k] = Vec3{};
-                pt[k] = Vec3{};
-                continue;
-            }
-            ++contacts;
-            const double d = std::sqrt(r2);
-            const double inv_d = 1.0 / d;
-            const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
-            const Vec3 wsum{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j], ri * wz[i] + rj * wz[j]};
-            const Vec3 vrel = Vec3{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]} - cross(wsum, n);
-            const double mi = mass[i], mj = mass[j];
-            const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
-            const ContactForce f = Contact::evaluate(params[sp[i] * S + sp[j]], kin, hist[k], dt);
-            pf[k] = f.force;
-            pt[k] = cross(n, f.tangential);  // torque on either body: -r n x F_t
+            if (pair_contact(v, k, pf[k], pt[k])) ++contacts;
+            else pf[k] = pt[k] = Vec3{};
         }
         contacts_ = contacts;
         const std::size_t n = p_.size();
         const auto* start = incidence_start_.data();
         const auto* inc = incidence_.data();
+        const auto* first = v.first;
+        const double* rad = v.radius;
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
 #pragma omp parallel for schedule(static) num_threads(options_.threads)
@@ -234,46 +251,19 @@ private:
     /// particle's contributions in increasing pair order, exactly as the two-pass parallel
     /// version does, so both give bit-identical results.
     void pair_forces_serial(const Domain& domain) {
-        const auto L = domain.periods();
-        const auto inv = domain.inverse_periods();
-        const double dt = options_.time_step;
-        const int S = tables_.species_count;
-        const auto* params = tables_.pair.data();
+        const PairView v = pair_view(domain);
         const std::size_t np = pairs_.size();
-        const auto* first = pairs_.first.data();
-        const auto* second = pairs_.second.data();
-        Vec3* hist = pairs_.history.data();
-        const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
-        const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
-        const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
-        const double *rad = p_.radius.data(), *mass = p_.mass.data();
-        const int* sp = p_.species.data();
         std::size_t contacts = 0;
         for (std::size_t k = 0; k < np; ++k) {
-            const std::size_t i = first[k], j = second[k];
-            const double dx = minimum_image(x[i] - x[j], L[0], inv[0]);
-            const double dy = minimum_image(y[i] - y[j], L[1], inv[1]);
-            const double dz = minimum_image(z[i] - z[j], L[2], inv[2]);
-            const double r2 = dx * dx + dy * dy + dz * dz;
-            const double ri = rad[i], rj = rad[j], rsum = ri + rj;
-            if (r2 >= rsum * rsum) {
-                hist[k] = Vec3{};
-                continue;
-            }
+            Vec3 f, nxf;
+            if (!pair_contact(v, k, f, nxf)) continue;
             ++contacts;
-            const double d = std::sqrt(r2);
-            const double inv_d = 1.0 / d;
-            const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
-            const Vec3 wsum{ri * wx[i] + rj * wx[j], ri * wy[i] + rj * wy[j], ri * wz[i] + rj * wz[j]};
-            const Vec3 vrel = Vec3{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]} - cross(wsum, n);
-            const double mi = mass[i], mj = mass[j];
-            const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
-            const ContactForce f = Contact::evaluate(params[sp[i] * S + sp[j]], kin, hist[k], dt);
-            fx[i] += f.force.x; fy[i] += f.force.y; fz[i] += f.force.z;
-            fx[j] -= f.force.x; fy[j] -= f.force.y; fz[j] -= f.force.z;
-            const Vec3 nxf = cross(n, f.tangential);
+            const std::size_t i = v.first[k], j = v.second[k];
+            const double ri = v.radius[i], rj = v.radius[j];
+            fx[i] += f.x; fy[i] += f.y; fz[i] += f.z;
+            fx[j] -= f.x; fy[j] -= f.y; fz[j] -= f.z;
             tx[i] -= ri * nxf.x; ty[i] -= ri * nxf.y; tz[i] -= ri * nxf.z;
             tx[j] -= rj * nxf.x; ty[j] -= rj * nxf.y; tz[j] -= rj * nxf.z;
         }
