@@ -44,7 +44,7 @@ struct CoulombSpringDashpot {
         const double fmax = p.friction * normal_force;
         if (f2 > fmax * fmax) {
             // gross sliding: scale to the Coulomb cone and make the spring consistent
-            f *= (f2 > 0.0 ? fmax / std::sqrt(f2) : 0.0);
+            f *= fmax / std::sqrt(f2);  // f2 > fmax^2 >= 0, so f2 > 0
             xi = (-1.0 / p.stiffness) * (f + gamma * v_t);
         }
         spring = xi;

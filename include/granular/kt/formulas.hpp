@@ -331,32 +331,32 @@ inline double thermal_diffusion_coefficient_dense(double n_L, double n_S, double
 /// coefficient cannot be, and it misses the Chapman-Enskog limit; m = m_L + m_S (the m of
 /// the rest of section 5) is used. The printed form is diffusion_coefficient_as_printed().
 /// n > 0 per volume, g_LS > 0, T > 0 energy, masses > 0, r_LS = r_L + r_S > 0.
-inline double diffusion_coefficient(double n, double g_LS, double T, double m_L, double m_S,
-                                    double r_LS) {
-  constexpr std::string_view where = "diffusion_coefficient";
+namespace detail {
+/// (3/2) / (n g_LS) (2 m_num T / (pi m_L m_S))^{1/2} / (8 r_LS^2), with validation.
+inline double diffusion_coefficient_with(std::string_view where, double m_num, double n, double g_LS,
+                                         double T, double m_L, double m_S, double r_LS) {
   detail::require_positive(where, "n", n);
   detail::require_positive(where, "g_LS", g_LS);
   detail::require_positive(where, "T", T);
   detail::require_positive(where, "m_L", m_L);
   detail::require_positive(where, "m_S", m_S);
   detail::require_positive(where, "r_LS", r_LS);
-  const double m = m_L + m_S;
-  return 1.5 / (n * g_LS) * std::sqrt(2.0 * m * T / (std::numbers::pi * m_L * m_S)) /
+  return 1.5 / (n * g_LS) * std::sqrt(2.0 * m_num * T / (std::numbers::pi * m_L * m_S)) /
          (8.0 * r_LS * r_LS);
+}
+}  // namespace detail
+
+inline double diffusion_coefficient(double n, double g_LS, double T, double m_L, double m_S,
+                                    double r_LS) {
+  return detail::diffusion_coefficient_with("diffusion_coefficient", m_L + m_S, n, g_LS, T, m_L,
+                                            m_S, r_LS);
 }
 
 /// D_LS with the 2 m_L T of the printed (5.5) (see diffusion_coefficient()).
 inline double diffusion_coefficient_as_printed(double n, double g_LS, double T, double m_L,
                                                double m_S, double r_LS) {
-  constexpr std::string_view where = "diffusion_coefficient_as_printed";
-  detail::require_positive(where, "n", n);
-  detail::require_positive(where, "g_LS", g_LS);
-  detail::require_positive(where, "T", T);
-  detail::require_positive(where, "m_L", m_L);
-  detail::require_positive(where, "m_S", m_S);
-  detail::require_positive(where, "r_LS", r_LS);
-  return 1.5 / (n * g_LS) * std::sqrt(2.0 * m_L * T / (std::numbers::pi * m_L * m_S)) /
-         (8.0 * r_LS * r_LS);
+  return detail::diffusion_coefficient_with("diffusion_coefficient_as_printed", m_L, n, g_LS, T,
+                                            m_L, m_S, r_LS);
 }
 
 // ---------------------------------------------------------------------------------------
