@@ -181,3 +181,75 @@ TEST_CASE("trajectory does not depend on the thread count", "[determinism][threa
     CHECK(a.particles().wy == b.particles().wy);
     CHECK(a.pairs().history == b.pairs().history);
 }
+
+TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[checks]") {
+    ChuteParameters c = ChuteParameters::monodisperse();
+    c.length = 6;
+    c.width = 6;
+    c.hold_up = 1;
+    SECTION("two grains pushed deep into each other") {
+        auto sim = make_chute_simulation(c);
+        auto& p = sim.particles();
+        p.x[1] = p.x[0] + 0.5 * (p.radius[0] + p.radius[1]);  // overlap of ~half a diameter
+        p.y[1] = p.y[0];
+        p.z[1] = p.z[0];
+        CHECK_THROWS_WITH(sim.refresh(), Catch::Contains("overlap too large") &&
+                                             Catch::Contains(fmt::format("id {}", p.id[0])) &&
+                                             Catch::Contains("max_overlap_fraction = 0.1"));
+    }
+    SECTION("grain driven into the floor") {
+        auto sim = make_chute_simulation(c);
+        sim.particles().z[2] = 0.3 * sim.particles().radius[2];
+        CHECK_THROWS_WITH(sim.refresh(), Catch::Contains("overlap too large") && Catch::Contains("floor z = 0") &&
+                                             Catch::Contains(fmt::format("particle id {}", sim.particles().id[2])));
+    }
+    SECTION("kinetic energy jumps") {
+        auto sim = make_chute_simulation(c);
+        sim.run(5);
+        for (auto& v : sim.particles().vz) v += 20.0;  // E_kin grows ~17x in one step
+        CHECK_THROWS_WITH(sim.step(), Catch::Contains("kinetic-energy blow-up") && Catch::Contains("step 6"));
+    }
+    SECTION("a normal flow trips nothing") {
+        auto sim = make_chute_simulation(c);
+        CHECK_NOTHROW(sim.run(20000));
+    }
+}
+
+TEST_CASE("restore continues bit-identically to an uninterrupted run", "[restart]") {
+    // a bed settling on a 10 deg incline, so that many contacts (and springs) are active
+    ChuteParameters c = ChuteParameters::monodisperse();
+    c.length = 6;
+    c.width = 6;
+    c.hold_up = 2;
+    c.angle = 10;
+    c.drop_height = 0;
+    c.lattice_gap = 0;
+    c.lattice_jitter = 0;
+    c.initial_velocity = 0;
+    auto gg = paper_grain_grain();
+    gg.normal_restitution = 0.5;
+    const MaterialTable m(2, gg, paper_grain_wall());
+    const SimulationOptions o{8e-5};
+    auto a = make_chute_simulation(c, m, o);
+    a.run(12000);
+    // snapshot, as a checkpoint would save it
+    const ParticleData p = a.particles();
+    const PairList pairs = a.pairs();
+    const auto walls = a.wall_history();
+    const auto step = a.step_count();
+    const double time = a.time();
+    REQUIRE(a.contact_count() > 10);
+    a.run(5000);
+    auto b = make_chute_simulation(c, m, o);  // a fresh simulator, other state
+    b.restore(p, pairs, walls, step, time);
+    b.run(5000);
+    CHECK(b.step_count() == a.step_count());
+    CHECK(b.time() == a.time());
+    CHECK(b.particles().x == a.particles().x);
+    CHECK(b.particles().vx == a.particles().vx);
+    CHECK(b.particles().wz == a.particles().wz);
+    CHECK(b.wall_history() == a.wall_history());
+    ParticleData wrong = p;
+    wrong.x.pop_back();
+    CHECK_THROWS(b.restore(p, pairs, {}, step, time));
+}

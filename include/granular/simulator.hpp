@@ -35,6 +35,12 @@ struct SimulationOptions {
     /// OpenMP threads for the pair forces (1: single-pass serial loop). Results are
     /// bit-identical for every thread count: each particle sums its pairs in pair order.
     int threads = 1;
+    /// Largest allowed overlap relative to the smaller radius of a pair, delta / min(r_i, r_j);
+    /// beyond it the time step is too large for the impact speeds (the run stops). At the
+    /// paper's k_n an impact at 10 sqrt(gD) overlaps by ~3 % of the radius.
+    double max_overlap_fraction = 0.1;
+    /// Kinetic-energy blow-up: the run stops when E_kin(t + dt) > growth * E_kin(t) + N m* g D.
+    double kinetic_energy_growth = 2.0;
 };
 
 template <ContactModel Contact, NeighbourSearch Neighbours, Boundary Bound, Integrator Integ = VelocityVerlet>
@@ -53,11 +59,17 @@ public:
                 p_.species_count() - 1, materials.species_count() - 1));
         require_range("check_every", options_.check_every, 0, bound::closed, 1e9, bound::closed);
         require_range("threads", options_.threads, 1, bound::closed, 1024, bound::closed);
+        require_range("max_overlap_fraction", options_.max_overlap_fraction, 0.0, bound::open, 1.0, bound::closed);
+        require_range("kinetic_energy_growth", options_.kinetic_energy_growth, 1.0, bound::open,
+                      std::numeric_limits<double>::infinity(), bound::open);
         validate_time_step(materials);
         wall_history_.assign(boundary_.walls().size(), std::vector<Vec3>(p_.size()));
         boundary_.wrap(p_);
         check_state();
         compute_forces();
+        if (overlap_excess_ > 0.0) report_overlap();
+        if (wall_overlap_excess_ > 0.0) report_wall_overlap();
+        previous_kinetic_energy_ = kinetic_energy();
     }
 
     /// Advance one time step.
@@ -105,6 +117,37 @@ public:
     void refresh() {
         neighbours_.invalidate();
         compute_forces();
+        if (overlap_excess_ > 0.0) report_overlap();
+        if (wall_overlap_excess_ > 0.0) report_wall_overlap();
+    }
+
+    /// Restore a saved state exactly, for restarts: particles including the forces and torques
+    /// of the last evaluation, the pair list with its history, the wall history and the clock.
+    /// No force evaluation happens, so the continuation is bit-identical to an uninterrupted
+    /// run (the neighbour list is rebuilt at the next step; rebuilds do not change results).
+    void restore(ParticleData particles, PairList pairs, std::vector<std::vector<Vec3>> wall_history,
+                 std::size_t step, double time) {
+        if (wall_history.size() != boundary_.walls().size())
+            throw parameter_error(fmt::format("restore: wall history for {} walls, the boundary has {}",
+                                              wall_history.size(), boundary_.walls().size()));
+        for (const auto& w : wall_history)
+            if (w.size() != particles.size())
+                throw parameter_error(fmt::format("restore: wall history for {} particles, the state has {}",
+                                                  w.size(), particles.size()));
+        for (std::size_t k = 0; k < pairs.size(); ++k)
+            if (pairs.first[k] >= pairs.second[k] || pairs.second[k] >= particles.size())
+                throw parameter_error(fmt::format("restore: pair {} = ({}, {}) is not a valid half-list pair of {} "
+                                                  "particles", k, pairs.first[k], pairs.second[k], particles.size()));
+        if (pairs.history.size() != pairs.size())
+            throw parameter_error("restore: pair history and pair list differ in length");
+        p_ = std::move(particles);
+        pairs_ = std::move(pairs);
+        wall_history_ = std::move(wall_history);
+        set_clock(step, time);
+        neighbours_.invalidate();
+        incidence_start_.clear();
+        previous_kinetic_energy_ = kinetic_energy();
+        check_state();
     }
 
 private:
@@ -168,19 +211,21 @@ private:
         int species_count;
         std::array<double, 3> period, inv_period;
         double dt;
+        double max_overlap_fraction;
     };
     PairView pair_view(const Domain& domain) noexcept {
         return {pairs_.first.data(), pairs_.second.data(), pairs_.history.data(), p_.x.data(), p_.y.data(),
                 p_.z.data(), p_.vx.data(), p_.vy.data(), p_.vz.data(), p_.wx.data(), p_.wy.data(), p_.wz.data(),
                 p_.radius.data(), p_.mass.data(), p_.species.data(), tables_.pair.data(), tables_.species_count,
-                domain.periods(), domain.inverse_periods(), options_.time_step};
+                domain.periods(), domain.inverse_periods(), options_.time_step,
+                options_.max_overlap_fraction};
     }
 
     /// The per-pair kernel: geometry, contact-point velocity, contact law. Returns false (and
     /// drops the history) when pair k is not touching; otherwise the force on `first` and
     /// n x F_t, from which the torque on either body is -r n x F_t.
     [[gnu::always_inline]] static inline bool pair_contact(const PairView& v, std::size_t k, Vec3& force,
-                                                           Vec3& n_cross_ft) noexcept {
+                                                           Vec3& n_cross_ft, double& overlap_excess) noexcept {
         const std::size_t i = v.first[k], j = v.second[k];
         const double dx = minimum_image(v.x[i] - v.x[j], v.period[0], v.inv_period[0]);
         const double dy = minimum_image(v.y[i] - v.y[j], v.period[1], v.inv_period[1]);
@@ -198,6 +243,7 @@ private:
         const Vec3 vrel = Vec3{v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]} - cross(wsum, n);
         const double mi = v.mass[i], mj = v.mass[j];
         const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
+        overlap_excess = std::max(overlap_excess, kin.overlap - v.max_overlap_fraction * std::min(ri, rj));
         const ContactForce f =
             Contact::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, v.history[k], v.dt);
         force = f.force;
@@ -220,12 +266,14 @@ private:
         Vec3* pf = pair_force_.data();
         Vec3* pt = pair_torque_.data();
         std::size_t contacts = 0;
-#pragma omp parallel for schedule(static) reduction(+ : contacts) num_threads(options_.threads)
+        double excess = -std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static) reduction(+ : contacts) reduction(max : excess) num_threads(options_.threads)
         for (std::size_t k = 0; k < np; ++k) {
-            if (pair_contact(v, k, pf[k], pt[k])) ++contacts;
+            if (pair_contact(v, k, pf[k], pt[k], excess)) ++contacts;
             else pf[k] = pt[k] = Vec3{};
         }
         contacts_ = contacts;
+        overlap_excess_ = excess;
         const std::size_t n = p_.size();
         const auto* start = incidence_start_.data();
         const auto* inc = incidence_.data();
@@ -256,9 +304,10 @@ private:
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
         std::size_t contacts = 0;
+        double excess = -std::numeric_limits<double>::infinity();
         for (std::size_t k = 0; k < np; ++k) {
             Vec3 f, nxf;
-            if (!pair_contact(v, k, f, nxf)) continue;
+            if (!pair_contact(v, k, f, nxf, excess)) continue;
             ++contacts;
             const std::size_t i = v.first[k], j = v.second[k];
             const double ri = v.radius[i], rj = v.radius[j];
@@ -268,6 +317,7 @@ private:
             tx[j] -= rj * nxf.x; ty[j] -= rj * nxf.y; tz[j] -= rj * nxf.z;
         }
         contacts_ = contacts;
+        overlap_excess_ = excess;
     }
 
     /// For each particle, the pairs it belongs to, in increasing pair index (counting sort).
@@ -292,6 +342,8 @@ private:
         const double dt = options_.time_step;
         const std::size_t n = p_.size();
         std::size_t contacts = 0;
+        double excess = -std::numeric_limits<double>::infinity();
+        const double frac = options_.max_overlap_fraction;
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
             const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
@@ -308,6 +360,7 @@ private:
                 ++contacts;
                 const Vec3 vrel = p_.velocity(i) - r * cross(p_.angular_velocity(i), nrm);
                 const ContactKinematics kin{nrm, r - dist, vrel, std::sqrt(p_.mass[i])};
+                excess = std::max(excess, kin.overlap - frac * r);
                 const ContactForce f = Contact::evaluate(tables_.wall[static_cast<std::size_t>(p_.species[i])], kin,
                                                          hist[i], dt);
                 p_.fx[i] += f.force.x; p_.fy[i] += f.force.y; p_.fz[i] += f.force.z;
@@ -316,10 +369,11 @@ private:
             }
         }
         wall_contacts_ = contacts;
+        wall_overlap_excess_ = excess;
     }
 
     /// NaN/Inf and escape checks; throws simulation_error naming particle, step and time.
-    void check_state() const {
+    void check_state() {
         const std::size_t n = p_.size();
         double sum = 0.0;
         for (std::size_t i = 0; i < n; ++i)
@@ -344,6 +398,70 @@ private:
                         "{:g}, {:g})",
                         p_.id[i], i, wall.name, step_, time_, p_.x[i], p_.y[i], p_.z[i]));
         }
+        if (overlap_excess_ > 0.0) report_overlap();
+        if (wall_overlap_excess_ > 0.0) report_wall_overlap();
+        const double ke = kinetic_energy();
+        if (ke > options_.kinetic_energy_growth * previous_kinetic_energy_ + static_cast<double>(n)) {
+            std::size_t worst = 0;
+            double v2max = -1;
+            for (std::size_t i = 0; i < n; ++i) {
+                const double v2 = p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i] + p_.vz[i] * p_.vz[i];
+                if (v2 > v2max) { v2max = v2; worst = i; }
+            }
+            throw simulation_error(fmt::format(
+                "kinetic-energy blow-up at step {}, time {:g}: E_kin = {:g} after {:g} one check earlier (allowed: "
+                "{:g} x previous + N); fastest particle id {} (index {}) at speed {:g}; is the time step too large?",
+                step_, time_, ke, previous_kinetic_energy_, options_.kinetic_energy_growth, p_.id[worst], worst,
+                std::sqrt(v2max)));
+        }
+        previous_kinetic_energy_ = ke;
+    }
+
+    [[nodiscard]] double kinetic_energy() const noexcept {
+        double e = 0;
+        for (std::size_t i = 0; i < p_.size(); ++i)
+            e += 0.5 * p_.mass[i] * (p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i] + p_.vz[i] * p_.vz[i]);
+        return e;
+    }
+
+    /// Slow path, only on error: the particle that overlaps a wall too much.
+    [[noreturn]] void report_wall_overlap() const {
+        for (const Wall& wall : boundary_.walls()) {
+            const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
+            for (std::size_t i = 0; i < p_.size(); ++i) {
+                const double frac = (p_.radius[i] - wall.direction * (coord[i] - wall.position)) / p_.radius[i];
+                if (frac > options_.max_overlap_fraction)
+                    throw simulation_error(fmt::format(
+                        "overlap too large at step {}, time {:g}: particle id {} overlaps the {} by {:.3g} of its "
+                        "radius (allowed max_overlap_fraction = {:g}); the time step {:g} is too large for the impact "
+                        "speeds",
+                        step_, time_, p_.id[i], wall.name, frac, options_.max_overlap_fraction, options_.time_step));
+            }
+        }
+        throw simulation_error("overlap too large with a wall (particle not found again)");
+    }
+
+    /// Slow path, only on error: find the pair whose overlap exceeds the limit and say so.
+    [[noreturn]] void report_overlap() const {
+        const auto d = boundary_.domain();
+        const auto L = d.periods();
+        const auto inv = d.inverse_periods();
+        std::size_t worst = 0;
+        double worst_frac = -1;
+        for (std::size_t k = 0; k < pairs_.size(); ++k) {
+            const auto i = pairs_.first[k], j = pairs_.second[k];
+            const double dx = minimum_image(p_.x[i] - p_.x[j], L[0], inv[0]);
+            const double dy = minimum_image(p_.y[i] - p_.y[j], L[1], inv[1]);
+            const double dz = minimum_image(p_.z[i] - p_.z[j], L[2], inv[2]);
+            const double ov = p_.radius[i] + p_.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+            const double frac = ov / std::min(p_.radius[i], p_.radius[j]);
+            if (frac > worst_frac) { worst_frac = frac; worst = k; }
+        }
+        const auto i = pairs_.first[worst], j = pairs_.second[worst];
+        throw simulation_error(fmt::format(
+            "overlap too large at step {}, time {:g}: particles id {} and id {} overlap by {:.3g} of the smaller "
+            "radius (allowed max_overlap_fraction = {:g}); the time step {:g} is too large for the impact speeds",
+            step_, time_, p_.id[i], p_.id[j], worst_frac, options_.max_overlap_fraction, options_.time_step));
     }
 
     ParticleData p_;
@@ -359,6 +477,9 @@ private:
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;
     std::size_t contacts_ = 0, wall_contacts_ = 0;
+    double overlap_excess_ = -std::numeric_limits<double>::infinity();
+    double wall_overlap_excess_ = -std::numeric_limits<double>::infinity();
+    double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
     double shortest_tc_ = 0.0;
 };
 
