@@ -13,6 +13,11 @@
 
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <istream>
+#include <ostream>
+#include <stdexcept>
+#include <string_view>
 #include <limits>
 #include <span>
 #include <string>
@@ -85,6 +90,75 @@ class TimeAverage {
   [[nodiscard]] std::size_t snapshots() const noexcept { return snapshots_; }
   [[nodiscard]] std::size_t completed_blocks() const noexcept { return blocks_; }
 
+  /// Serialise the whole accumulated state (exact: raw IEEE doubles, native byte order) so that
+  /// load() on an average built from the same coarse grainer continues bit-identically (used
+  /// by checkpoints). Format: "TAVG", u32 version 1, grid size, block length, counters, the
+  /// total and current-block moments, and the block mean / M2 fields.
+  void save(std::ostream& os) const {
+    os.write("TAVG", 4);
+    put_raw(os, std::uint32_t{1});
+    put_raw(os, static_cast<std::uint64_t>(grid_.size()));
+    put_raw(os, static_cast<std::uint64_t>(per_block_));
+    put_raw(os, static_cast<std::uint64_t>(snapshots_));
+    put_raw(os, static_cast<std::uint64_t>(in_block_));
+    put_raw(os, static_cast<std::uint64_t>(blocks_));
+    for (const RawMoments* m : {&total_, &block_}) {
+      put_raw(os, static_cast<std::uint64_t>(m->points));
+      for (int k = 0; k < 3; ++k) put_raw(os, m->reference_velocity[static_cast<std::size_t>(k)]);
+      for (const auto& s : m->species) put_array(os, s.data(), s.size());
+    }
+    const bool have_blocks = blocks_ > 0;
+    put_raw(os, static_cast<std::uint8_t>(have_blocks));
+    if (have_blocks)
+      for (const auto& info : field_table)
+        for (const Fields* f : {&block_mean_, &block_m2_}) put_array(os, (f->*(info.member)).data(), static_cast<std::size_t>((f->*(info.member)).size()));
+    if (!os) throw std::runtime_error("granular::cg::TimeAverage::save: write failed");
+  }
+  /// Restore a state written by save(). Throws std::runtime_error on truncated or inconsistent
+  /// data and std::invalid_argument if it was saved for another grid size or block length;
+  /// on any error this average is left unchanged.
+  void load(std::istream& is) {
+    char tag[4];
+    if (!is.read(tag, 4) || std::string_view(tag, 4) != "TAVG")
+      throw std::runtime_error("granular::cg::TimeAverage::load: not a saved time average (tag TAVG missing)");
+    if (get_raw<std::uint32_t>(is) != 1) throw std::runtime_error("granular::cg::TimeAverage::load: unknown format version");
+    const auto points = get_raw<std::uint64_t>(is), per_block = get_raw<std::uint64_t>(is);
+    if (points != grid_.size())
+      throw_invalid_argument("saved grid size", points, "equal to the grid size " + std::to_string(grid_.size()));
+    if (per_block != per_block_)
+      throw_invalid_argument("saved snapshots_per_block", per_block, "equal to " + std::to_string(per_block_));
+    const auto snapshots = get_raw<std::uint64_t>(is), in_block = get_raw<std::uint64_t>(is), blocks = get_raw<std::uint64_t>(is);
+    if (in_block >= per_block_ || blocks * per_block_ + in_block != snapshots)
+      throw std::runtime_error("granular::cg::TimeAverage::load: inconsistent snapshot counters");
+    RawMoments total, block;
+    for (RawMoments* m : {&total, &block}) {
+      m->points = static_cast<std::size_t>(get_raw<std::uint64_t>(is));
+      if (m->points != 0 && m->points != grid_.size())
+        throw std::runtime_error("granular::cg::TimeAverage::load: saved moments of the wrong size");
+      for (int k = 0; k < 3; ++k) m->reference_velocity[static_cast<std::size_t>(k)] = get_raw<double>(is);
+      for (auto& s : m->species) s = get_array(is, m->points * moments_per_point);
+    }
+    Fields mean, m2;
+    if (get_raw<std::uint8_t>(is) != 0) {
+      mean = make_fields(grid_.size());
+      m2 = make_fields(grid_.size());
+      for (const auto& info : field_table)
+        for (Fields* f : {&mean, &m2}) {
+          const std::vector<double> v = get_array(is, grid_.size());
+          (f->*(info.member)) = Eigen::Map<const Eigen::ArrayXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+        }
+    } else if (blocks != 0) {
+      throw std::runtime_error("granular::cg::TimeAverage::load: block statistics missing");
+    }
+    total_ = std::move(total);
+    block_ = std::move(block);
+    block_mean_ = std::move(mean);
+    block_m2_ = std::move(m2);
+    snapshots_ = static_cast<std::size_t>(snapshots);
+    in_block_ = static_cast<std::size_t>(in_block);
+    blocks_ = static_cast<std::size_t>(blocks);
+  }
+
   /// Mean fields and standard errors so far (throws std::logic_error before the first snapshot).
   [[nodiscard]] CoarseGrainedFields result() const {
     if (snapshots_ == 0) throw std::logic_error("granular::cg::TimeAverage::result: no snapshot added");
@@ -108,6 +182,27 @@ class TimeAverage {
   }
 
  private:
+  template <class T>
+  static void put_raw(std::ostream& os, const T& v) { os.write(reinterpret_cast<const char*>(&v), sizeof(T)); }
+  static void put_array(std::ostream& os, const double* p, std::size_t n) {
+    put_raw(os, static_cast<std::uint64_t>(n));
+    os.write(reinterpret_cast<const char*>(p), static_cast<std::streamsize>(n * sizeof(double)));
+  }
+  template <class T>
+  static T get_raw(std::istream& is) {
+    T v;
+    if (!is.read(reinterpret_cast<char*>(&v), sizeof(T)))
+      throw std::runtime_error("granular::cg::TimeAverage::load: truncated data");
+    return v;
+  }
+  static std::vector<double> get_array(std::istream& is, std::size_t expected) {
+    const auto n = get_raw<std::uint64_t>(is);
+    if (n != expected) throw std::runtime_error("granular::cg::TimeAverage::load: array of the wrong length");
+    std::vector<double> v(expected);
+    if (expected != 0 && !is.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(expected * sizeof(double))))
+      throw std::runtime_error("granular::cg::TimeAverage::load: truncated data");
+    return v;
+  }
   void add_block(const Fields& f) {  // Welford update of block mean and Σ (f_b − f̄)²
     if (blocks_ == 0) {
       block_mean_ = make_fields(grid_.size());
