@@ -37,6 +37,8 @@ target_link_libraries(granular INTERFACE Eigen3::Eigen fmt::fmt)
 # depend on how the compiler inlined it (the serial and threaded pair loops, and builds with
 # and without -march=native on FMA hardware, then give bit-identical trajectories).
 target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-ffp-contract=off>)
+# '#pragma omp simd' reductions in the per-particle checks vectorise even without OpenMP threads
+target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-fopenmp-simd>)
 if(OpenMP_CXX_FOUND)
   target_link_libraries(granular INTERFACE OpenMP::OpenMP_CXX)
 endif()

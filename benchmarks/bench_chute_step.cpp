@@ -45,8 +45,8 @@ int main(int argc, char** argv) {
         fmt::print("state: {} ({} particles, L = {}, W = {}, theta = {})\n", state, n, setup.length, setup.width,
                    setup.angle);
         fmt::print("threads: {}  steps: {}  dt: {:g}  skin: {:g}\n", threads, steps, dt, skin);
-        fmt::print("contacts (last step): {} particle-particle, {} wall\n", sim.contact_count(),
-                   sim.wall_contact_count());
+        fmt::print("contacts (last step): {} particle-particle, {} wall; {} pairs in the neighbour list\n",
+                   sim.contact_count(), sim.wall_contact_count(), sim.pairs().size());
         fmt::print("neighbour-list rebuilds: {} (every {:.1f} steps)\n", sim.neighbours().rebuild_count() - rebuilds0,
                    static_cast<double>(steps) / static_cast<double>(std::max<std::size_t>(1, sim.neighbours().rebuild_count() - rebuilds0)));
         fmt::print("time per step: {:.3f} us\n", 1e6 * s / static_cast<double>(steps));

@@ -33,4 +33,16 @@ struct Domain {
     return d - period * std::nearbyint(d * inv_period);
 }
 
+/// Minimum image for coordinates already wrapped into one period (|d| < L): one compare and
+/// add per direction instead of a rounding. Identical to minimum_image() for such d. A no-op
+/// when the axis is not periodic (compile-time), which is how the hot pair loop uses it.
+template <bool Periodic>
+[[gnu::always_inline]] inline double wrapped_difference(double d, double period, double half_period) noexcept {
+    if constexpr (Periodic) {
+        d -= d > half_period ? period : 0.0;
+        d += d < -half_period ? period : 0.0;
+    }
+    return d;
+}
+
 } // namespace granular

@@ -17,6 +17,9 @@
 #include <vector>
 
 #include <fmt/format.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include "granular/boundary/concepts.hpp"
 #include "granular/contact/contact_law.hpp"
@@ -146,6 +149,8 @@ public:
         set_clock(step, time);
         neighbours_.invalidate();
         incidence_start_.clear();
+        wall_candidates_.clear();
+        was_touching_.clear();
         previous_kinetic_energy_ = kinetic_energy();
         check_state();
     }
@@ -183,22 +188,23 @@ private:
                 options_.time_step, options_.time_step_safety, limit, shortest_tc_, which));
     }
 
+    static void set_body_force(double* __restrict f, const double* __restrict m, double g, std::size_t n) noexcept {
+        for (std::size_t i = 0; i < n; ++i) f[i] = m[i] * g;
+    }
+
     void compute_forces() {
         const std::size_t n = p_.size();
         const Vec3 g = boundary_.gravity();
-        for (std::size_t i = 0; i < n; ++i) {
-            p_.fx[i] = p_.mass[i] * g.x;
-            p_.fy[i] = p_.mass[i] * g.y;
-            p_.fz[i] = p_.mass[i] * g.z;
-            p_.tx[i] = 0.0;
-            p_.ty[i] = 0.0;
-            p_.tz[i] = 0.0;
-        }
+        set_body_force(p_.fx.data(), p_.mass.data(), g.x, n);
+        set_body_force(p_.fy.data(), p_.mass.data(), g.y, n);
+        set_body_force(p_.fz.data(), p_.mass.data(), g.z, n);
+        std::fill(p_.tx.begin(), p_.tx.end(), 0.0);
+        std::fill(p_.ty.begin(), p_.ty.end(), 0.0);
+        std::fill(p_.tz.begin(), p_.tz.end(), 0.0);
         const Domain domain = boundary_.domain();
         const bool rebuilt = neighbours_.update(p_, domain, pairs_);
-        if (options_.threads > 1) pair_forces(domain, rebuilt);
-        else pair_forces_serial(domain);
-        wall_forces();
+        dispatch_pair_forces(domain, rebuilt, std::make_integer_sequence<unsigned, 8>{});
+        wall_forces(rebuilt);
     }
 
     /// Everything the per-pair kernel reads, gathered once per force evaluation.
@@ -209,33 +215,58 @@ private:
         const int* species;
         const parameters* params;
         int species_count;
-        std::array<double, 3> period, inv_period;
+        std::array<double, 3> period, half_period;
         double dt;
         double max_overlap_fraction;
     };
+    static std::array<double, 3> half_periods(const Domain& d) noexcept {
+        auto h = d.periods();
+        for (auto& x : h) x *= 0.5;
+        return h;
+    }
+    /// Bit a of the mask set: axis a is periodic (selects the compiled pair loop).
+    static unsigned periodic_mask(const Domain& d) noexcept {
+        return (d.periodic[0] ? 1u : 0u) | (d.periodic[1] ? 2u : 0u) | (d.periodic[2] ? 4u : 0u);
+    }
     PairView pair_view(const Domain& domain) noexcept {
         return {pairs_.first.data(), pairs_.second.data(), pairs_.history.data(), p_.x.data(), p_.y.data(),
                 p_.z.data(), p_.vx.data(), p_.vy.data(), p_.vz.data(), p_.wx.data(), p_.wy.data(), p_.wz.data(),
                 p_.radius.data(), p_.mass.data(), p_.species.data(), tables_.pair.data(), tables_.species_count,
-                domain.periods(), domain.inverse_periods(), options_.time_step,
+                domain.periods(), half_periods(domain), options_.time_step,
                 options_.max_overlap_fraction};
     }
 
-    /// The per-pair kernel: geometry, contact-point velocity, contact law. Returns false (and
-    /// drops the history) when pair k is not touching; otherwise the force on `first` and
-    /// n x F_t, from which the torque on either body is -r n x F_t.
-    [[gnu::always_inline]] static inline bool pair_contact(const PairView& v, std::size_t k, Vec3& force,
+    /// Pass 1 of the pair loop, branch-free: touching[k] = 1 when pair k overlaps (an explicit
+    /// '#pragma omp simd' with gathers was measured 5 % slower on the AMD EPYC dev machine). Most pairs of a Verlet list are not in contact (96 % in the bench state), so
+    /// this cheap test over all pairs plus the full kernel over the touching ones is faster
+    /// than the kernel's early exit in one loop.
+    template <unsigned Periodic>
+    void mark_touching(const PairView& v, std::size_t begin, std::size_t end) noexcept {
+        std::uint8_t* __restrict touching = touching_.data();
+        const double *x = v.x, *y = v.y, *z = v.z, *rad = v.radius;
+        const auto *first = v.first, *second = v.second;
+        for (std::size_t k = begin; k < end; ++k) {
+            const std::size_t i = first[k], j = second[k];
+            const double dx = wrapped_difference<(Periodic & 1u) != 0>(x[i] - x[j], v.period[0], v.half_period[0]);
+            const double dy = wrapped_difference<(Periodic & 2u) != 0>(y[i] - y[j], v.period[1], v.half_period[1]);
+            const double dz = wrapped_difference<(Periodic & 4u) != 0>(z[i] - z[j], v.period[2], v.half_period[2]);
+            const double rsum = rad[i] + rad[j];
+            touching[k] = static_cast<std::uint8_t>(dx * dx + dy * dy + dz * dz < rsum * rsum);
+        }
+    }
+
+    /// Pass 2, for a touching pair k: geometry, contact-point velocity, contact law. Gives the
+    /// force on `first` and n x F_t (the torque on either body is -r n x F_t), and keeps the
+    /// largest overlap beyond the allowed fraction.
+    template <unsigned Periodic>
+    [[gnu::always_inline]] static inline void pair_contact(const PairView& v, std::size_t k, Vec3& force,
                                                            Vec3& n_cross_ft, double& overlap_excess) noexcept {
         const std::size_t i = v.first[k], j = v.second[k];
-        const double dx = minimum_image(v.x[i] - v.x[j], v.period[0], v.inv_period[0]);
-        const double dy = minimum_image(v.y[i] - v.y[j], v.period[1], v.inv_period[1]);
-        const double dz = minimum_image(v.z[i] - v.z[j], v.period[2], v.inv_period[2]);
+        const double dx = wrapped_difference<(Periodic & 1u) != 0>(v.x[i] - v.x[j], v.period[0], v.half_period[0]);
+        const double dy = wrapped_difference<(Periodic & 2u) != 0>(v.y[i] - v.y[j], v.period[1], v.half_period[1]);
+        const double dz = wrapped_difference<(Periodic & 4u) != 0>(v.z[i] - v.z[j], v.period[2], v.half_period[2]);
         const double r2 = dx * dx + dy * dy + dz * dz;
         const double ri = v.radius[i], rj = v.radius[j], rsum = ri + rj;
-        if (r2 >= rsum * rsum) {
-            v.history[k] = Vec3{};
-            return false;
-        }
         const double d = std::sqrt(r2);
         const double inv_d = 1.0 / d;
         const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
@@ -248,29 +279,60 @@ private:
             Contact::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, v.history[k], v.dt);
         force = f.force;
         n_cross_ft = cross(n, f.tangential);
-        return true;
     }
 
-    // Pair contacts in two passes so that threads never write to the same particle and the
-    // result does not depend on the thread count: (1) each pair's force and n x F_t into
+    /// A pair that touched at the last evaluation and no longer does loses its history.
+    /// was_touching_ is re-derived from the history after a rebuild.
+    void prepare_touch_flags(bool rebuilt) {
+        const std::size_t np = pairs_.size();
+        touching_.resize(np);
+        if (rebuilt || was_touching_.size() != np) {
+            was_touching_.resize(np);
+            for (std::size_t k = 0; k < np; ++k) was_touching_[k] = !(pairs_.history[k] == Vec3{});
+        }
+    }
+
+    // Threaded pair contacts in two passes so that threads never write to the same particle and
+    // the result does not depend on the thread count: (1) each pair's force and n x F_t into
     // arrays parallel to the list; (2) each particle sums its pairs in increasing pair order
     // (the order a serial loop over pairs would use), through an incidence list rebuilt with
     // the neighbour list.
+    template <unsigned Periodic>
     void pair_forces(const Domain& domain, bool rebuilt) {
         if (rebuilt || incidence_.size() != 2 * pairs_.size() || incidence_start_.size() != p_.size() + 1)
             build_incidence();
+        prepare_touch_flags(rebuilt);
         const PairView v = pair_view(domain);
         const std::size_t np = pairs_.size();
         pair_force_.resize(np);
         pair_torque_.resize(np);
         Vec3* pf = pair_force_.data();
         Vec3* pt = pair_torque_.data();
+        std::uint8_t* touching = touching_.data();
+        std::uint8_t* was = was_touching_.data();
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
-#pragma omp parallel for schedule(static) reduction(+ : contacts) reduction(max : excess) num_threads(options_.threads)
-        for (std::size_t k = 0; k < np; ++k) {
-            if (pair_contact(v, k, pf[k], pt[k], excess)) ++contacts;
-            else pf[k] = pt[k] = Vec3{};
+        const int nt = options_.threads;
+#pragma omp parallel num_threads(nt) reduction(+ : contacts) reduction(max : excess)
+        {
+#ifdef _OPENMP
+            const auto t = static_cast<std::size_t>(omp_get_thread_num());
+            const auto T = static_cast<std::size_t>(omp_get_num_threads());
+#else
+            const std::size_t t = 0, T = 1;
+#endif
+            const std::size_t begin = np * t / T, end = np * (t + 1) / T;
+            mark_touching<Periodic>(v, begin, end);
+            for (std::size_t k = begin; k < end; ++k) {
+                if (touching[k]) {
+                    pair_contact<Periodic>(v, k, pf[k], pt[k], excess);
+                    ++contacts;
+                } else {
+                    if (was[k]) v.history[k] = Vec3{};
+                    pf[k] = pt[k] = Vec3{};
+                }
+                was[k] = touching[k];
+            }
         }
         contacts_ = contacts;
         overlap_excess_ = excess;
@@ -281,12 +343,13 @@ private:
         const double* rad = v.radius;
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
-#pragma omp parallel for schedule(static) num_threads(options_.threads)
+#pragma omp parallel for schedule(static) num_threads(nt)
         for (std::size_t i = 0; i < n; ++i) {
             double fxi = fx[i], fyi = fy[i], fzi = fz[i], txi = tx[i], tyi = ty[i], tzi = tz[i];
             const double ri = rad[i];
             for (auto q = start[i]; q < start[i + 1]; ++q) {
                 const std::size_t k = inc[q];
+                if (!touching[k]) continue;
                 if (first[k] == i) { fxi += pf[k].x; fyi += pf[k].y; fzi += pf[k].z; }
                 else { fxi -= pf[k].x; fyi -= pf[k].y; fzi -= pf[k].z; }
                 txi -= ri * pt[k].x; tyi -= ri * pt[k].y; tzi -= ri * pt[k].z;
@@ -295,19 +358,30 @@ private:
         }
     }
 
-    /// One pass over the pairs, scattering into both particles: fastest on one thread. Sums each
-    /// particle's contributions in increasing pair order, exactly as the two-pass parallel
+    /// Serial pair contacts: mark, then one pass over the pairs scattering into both particles.
+    /// Sums each particle's contributions in increasing pair order, exactly as the threaded
     /// version does, so both give bit-identical results.
-    void pair_forces_serial(const Domain& domain) {
+    template <unsigned Periodic>
+    void pair_forces_serial(const Domain& domain, bool rebuilt) {
+        prepare_touch_flags(rebuilt);
         const PairView v = pair_view(domain);
         const std::size_t np = pairs_.size();
+        mark_touching<Periodic>(v, 0, np);
+        const std::uint8_t* touching = touching_.data();
+        std::uint8_t* was = was_touching_.data();
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
         for (std::size_t k = 0; k < np; ++k) {
+            const bool touch = touching[k];
+            if (!touch) {
+                if (was[k]) { v.history[k] = Vec3{}; was[k] = 0; }
+                continue;
+            }
+            was[k] = 1;
             Vec3 f, nxf;
-            if (!pair_contact(v, k, f, nxf, excess)) continue;
+            pair_contact<Periodic>(v, k, f, nxf, excess);
             ++contacts;
             const std::size_t i = v.first[k], j = v.second[k];
             const double ri = v.radius[i], rj = v.radius[j];
@@ -318,6 +392,15 @@ private:
         }
         contacts_ = contacts;
         overlap_excess_ = excess;
+    }
+
+    /// Run the pair loop compiled for this domain's periodic axes.
+    template <unsigned... Masks>
+    void dispatch_pair_forces(const Domain& domain, bool rebuilt, std::integer_sequence<unsigned, Masks...>) {
+        const unsigned mask = periodic_mask(domain);
+        const bool threaded = options_.threads > 1;
+        (void)((mask == Masks && (threaded ? pair_forces<Masks>(domain, rebuilt) : pair_forces_serial<Masks>(domain, rebuilt),
+                                  true)) || ...);
     }
 
     /// For each particle, the pairs it belongs to, in increasing pair index (counting sort).
@@ -337,10 +420,32 @@ private:
         }
     }
 
-    void wall_forces() {
+    /// Particles that can touch each wall until the next neighbour rebuild: those within
+    /// r + skin of it at the rebuild (between rebuilds no particle moves more than skin/2).
+    /// The others cannot be in contact, so their wall history is zeroed here once.
+    void build_wall_candidates() {
         const auto walls = boundary_.walls();
-        const double dt = options_.time_step;
+        const double skin = neighbours_.skin();
         const std::size_t n = p_.size();
+        wall_candidates_.resize(walls.size());
+        for (std::size_t w = 0; w < walls.size(); ++w) {
+            const Wall& wall = walls[w];
+            const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
+            auto& list = wall_candidates_[w];
+            list.clear();
+            for (std::size_t i = 0; i < n; ++i) {
+                if (wall.direction * (coord[i] - wall.position) < p_.radius[i] + skin)
+                    list.push_back(static_cast<std::uint32_t>(i));
+                else
+                    wall_history_[w][i] = Vec3{};
+            }
+        }
+    }
+
+    void wall_forces(bool rebuilt) {
+        const auto walls = boundary_.walls();
+        if (rebuilt || wall_candidates_.size() != walls.size()) build_wall_candidates();
+        const double dt = options_.time_step;
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
         const double frac = options_.max_overlap_fraction;
@@ -350,7 +455,7 @@ private:
             Vec3 nrm{};
             (wall.axis == 0 ? nrm.x : wall.axis == 1 ? nrm.y : nrm.z) = wall.direction;
             Vec3* hist = wall_history_[w].data();
-            for (std::size_t i = 0; i < n; ++i) {
+            for (const std::uint32_t i : wall_candidates_[w]) {
                 const double dist = wall.direction * (coord[i] - wall.position);
                 const double r = p_.radius[i];
                 if (dist >= r) {
@@ -372,13 +477,18 @@ private:
         wall_overlap_excess_ = excess;
     }
 
-    /// NaN/Inf and escape checks; throws simulation_error naming particle, step and time.
+    /// NaN/Inf, escape, overlap and kinetic-energy checks in one pass over the particles
+    /// (plus one min-reduction per wall); throws simulation_error naming particle, step and time.
     void check_state() {
         const std::size_t n = p_.size();
-        double sum = 0.0;
-        for (std::size_t i = 0; i < n; ++i)
-            sum += p_.x[i] + p_.y[i] + p_.z[i] + p_.vx[i] + p_.vy[i] + p_.vz[i] + p_.wx[i] + p_.wy[i] + p_.wz[i];
-        if (!std::isfinite(sum)) {
+        double sum = 0.0, ke = 0.0;
+#pragma omp simd reduction(+ : sum, ke)
+        for (std::size_t i = 0; i < n; ++i) {
+            sum += p_.x[i] + p_.y[i] + p_.z[i] + p_.wx[i] + p_.wy[i] + p_.wz[i];
+            ke += p_.mass[i] * (p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i] + p_.vz[i] * p_.vz[i]);
+        }
+        ke *= 0.5;
+        if (!std::isfinite(sum) || !std::isfinite(ke)) {
             for (std::size_t i = 0; i < n; ++i) {
                 const double s = p_.x[i] + p_.y[i] + p_.z[i] + p_.vx[i] + p_.vy[i] + p_.vz[i] + p_.wx[i] +
                                  p_.wy[i] + p_.wz[i];
@@ -391,6 +501,11 @@ private:
         }
         for (const Wall& wall : boundary_.walls()) {
             const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
+            double closest = std::numeric_limits<double>::infinity();
+            const double* c = coord.data();
+#pragma omp simd reduction(min : closest)
+            for (std::size_t i = 0; i < n; ++i) closest = std::min(closest, wall.direction * (c[i] - wall.position));
+            if (closest >= 0.0) continue;
             for (std::size_t i = 0; i < n; ++i)
                 if (wall.direction * (coord[i] - wall.position) < 0.0)
                     throw simulation_error(fmt::format(
@@ -400,7 +515,6 @@ private:
         }
         if (overlap_excess_ > 0.0) report_overlap();
         if (wall_overlap_excess_ > 0.0) report_wall_overlap();
-        const double ke = kinetic_energy();
         if (ke > options_.kinetic_energy_growth * previous_kinetic_energy_ + static_cast<double>(n)) {
             std::size_t worst = 0;
             double v2max = -1;
@@ -473,6 +587,8 @@ private:
     PairList pairs_;
     std::vector<std::vector<Vec3>> wall_history_;
     std::vector<Vec3> pair_force_, pair_torque_;
+    std::vector<std::vector<std::uint32_t>> wall_candidates_;
+    std::vector<std::uint8_t> touching_, was_touching_;
     std::vector<std::uint32_t> incidence_start_, incidence_, incidence_cursor_;
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;

@@ -33,8 +33,13 @@ public:
         return {g_ * std::sin(t), 0.0, -g_ * std::cos(t)};
     }
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return walls_; }
+    /// Positions move less than L per step, so one compare-and-add per side suffices.
     void wrap(ParticleData& p) const noexcept {
-        for (auto& x : p.x) x -= length_ * std::floor(x / length_);
+        const double L = length_;
+        for (auto& x : p.x) {
+            x += x < 0.0 ? L : 0.0;
+            x -= x >= L ? L : 0.0;
+        }
     }
 
     [[nodiscard]] double length() const noexcept { return length_; }

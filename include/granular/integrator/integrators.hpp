@@ -20,19 +20,28 @@ concept Integrator = requires(I& i, ParticleData& p, double dt) {
 };
 
 namespace detail {
+// The arrays are distinct vectors; __restrict tells the compiler so, and the loops vectorise.
+inline void kick_one(double* __restrict v, const double* __restrict f, const double* __restrict inv, double h,
+                     std::size_t n) noexcept {
+    for (std::size_t i = 0; i < n; ++i) v[i] += h * inv[i] * f[i];
+}
 inline void kick(ParticleData& p, double h) noexcept {
     const std::size_t n = p.size();
-    for (std::size_t i = 0; i < n; ++i) {
-        const double a = h * p.inv_mass[i], b = h * p.inv_inertia[i];
-        p.vx[i] += a * p.fx[i]; p.vy[i] += a * p.fy[i]; p.vz[i] += a * p.fz[i];
-        p.wx[i] += b * p.tx[i]; p.wy[i] += b * p.ty[i]; p.wz[i] += b * p.tz[i];
-    }
+    kick_one(p.vx.data(), p.fx.data(), p.inv_mass.data(), h, n);
+    kick_one(p.vy.data(), p.fy.data(), p.inv_mass.data(), h, n);
+    kick_one(p.vz.data(), p.fz.data(), p.inv_mass.data(), h, n);
+    kick_one(p.wx.data(), p.tx.data(), p.inv_inertia.data(), h, n);
+    kick_one(p.wy.data(), p.ty.data(), p.inv_inertia.data(), h, n);
+    kick_one(p.wz.data(), p.tz.data(), p.inv_inertia.data(), h, n);
+}
+inline void drift_one(double* __restrict x, const double* __restrict v, double h, std::size_t n) noexcept {
+    for (std::size_t i = 0; i < n; ++i) x[i] += h * v[i];
 }
 inline void drift(ParticleData& p, double h) noexcept {
     const std::size_t n = p.size();
-    for (std::size_t i = 0; i < n; ++i) {
-        p.x[i] += h * p.vx[i]; p.y[i] += h * p.vy[i]; p.z[i] += h * p.vz[i];
-    }
+    drift_one(p.x.data(), p.vx.data(), h, n);
+    drift_one(p.y.data(), p.vy.data(), h, n);
+    drift_one(p.z.data(), p.vz.data(), h, n);
 }
 } // namespace detail
 

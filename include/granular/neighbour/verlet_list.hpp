@@ -35,15 +35,21 @@ public:
 
 private:
     bool moved_beyond_half_skin(const ParticleData& p, const Domain& d) const {
+        // positions on periodic axes are wrapped into one period, so |x - x0| < L
         const auto L = d.periods();
-        const auto inv = d.inverse_periods();
+        const double hx = 0.5 * L[0], hy = 0.5 * L[1], hz = 0.5 * L[2];
         const double limit2 = 0.25 * skin_ * skin_;
         double max2 = 0.0;
         const std::size_t n = p.size();
+        const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
+        const double *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
+        const bool px = d.periodic[0], py = d.periodic[1], pz = d.periodic[2];
+#pragma omp simd reduction(max : max2)
         for (std::size_t i = 0; i < n; ++i) {
-            const double dx = minimum_image(p.x[i] - x0_[i], L[0], inv[0]);
-            const double dy = minimum_image(p.y[i] - y0_[i], L[1], inv[1]);
-            const double dz = minimum_image(p.z[i] - z0_[i], L[2], inv[2]);
+            double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+            if (px) dx = wrapped_difference<true>(dx, L[0], hx);
+            if (py) dy = wrapped_difference<true>(dy, L[1], hy);
+            if (pz) dz = wrapped_difference<true>(dz, L[2], hz);
             max2 = std::max(max2, dx * dx + dy * dy + dz * dz);
         }
         return max2 > limit2;
