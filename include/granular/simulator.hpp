@@ -27,6 +27,7 @@
 #include "granular/integrator/integrators.hpp"
 #include "granular/materials.hpp"
 #include "granular/neighbour/concepts.hpp"
+#include "granular/neighbour/spatial_sort.hpp"
 #include "granular/particles.hpp"
 
 namespace granular {
@@ -44,6 +45,10 @@ struct SimulationOptions {
     double max_overlap_fraction = 0.1;
     /// Kinetic-energy blow-up: the run stops when E_kin(t + dt) > growth * E_kin(t) + N m* g D.
     double kinetic_energy_growth = 2.0;
+    /// Reorder particles spatially every this many steps (0: never), as LAMMPS' atom sort;
+    /// this keeps the pair loop cache-friendly. Arrays are reordered (also once at
+    /// construction), ids are kept: find a particle by its id, not by its input position.
+    std::size_t sort_every = 1000;
 };
 
 template <ContactModel Contact, NeighbourSearch Neighbours, Boundary Bound, Integrator Integ = VelocityVerlet>
@@ -192,7 +197,27 @@ private:
         for (std::size_t i = 0; i < n; ++i) f[i] = m[i] * g;
     }
 
+    /// Spatial sort: permute the particles and everything indexed by particle, re-index the
+    /// pair list (its history follows by particle), and force a neighbour rebuild.
+    void sort_particles() {
+        const auto order = spatial_order(p_, boundary_.domain(), 2.0 * p_.max_radius());
+        std::vector<std::size_t> new_of_old(order.size());
+        for (std::size_t k = 0; k < order.size(); ++k) new_of_old[order[k]] = k;
+        p_.permute(order);
+        for (auto& h : wall_history_) {
+            std::vector<Vec3> tmp(h.size());
+            for (std::size_t k = 0; k < order.size(); ++k) tmp[k] = h[order[k]];
+            h.swap(tmp);
+        }
+        pairs_.remap(new_of_old);
+        neighbours_.invalidate();
+    }
+
     void compute_forces() {
+        if (options_.sort_every > 0 && step_ % options_.sort_every == 0 && step_ != last_sort_step_) {
+            sort_particles();
+            last_sort_step_ = step_;
+        }
         const std::size_t n = p_.size();
         const Vec3 g = boundary_.gravity();
         set_body_force(p_.fx.data(), p_.mass.data(), g.x, n);
@@ -589,6 +614,7 @@ private:
     std::vector<Vec3> pair_force_, pair_torque_;
     std::vector<std::vector<std::uint32_t>> wall_candidates_;
     std::vector<std::uint8_t> touching_, was_touching_;
+    std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::uint32_t> incidence_start_, incidence_, incidence_cursor_;
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;
