@@ -38,11 +38,14 @@ struct ParticleData {
     [[nodiscard]] std::size_t size() const noexcept { return x.size(); }
     [[nodiscard]] bool empty() const noexcept { return x.empty(); }
 
-    /// Append one sphere. Validates radius, mass and species.
+    /// Append one sphere. Validates radius, mass, species and that position and velocities are finite.
     void add(std::int64_t gid, double r, double m, Vec3 pos, Vec3 vel = {}, Vec3 omega = {}, int sp = 0) {
         require_positive("radius", r);
         require_positive("mass", m);
         if (sp < 0) require_non_negative("species", sp);
+        require_finite("x", pos.x); require_finite("y", pos.y); require_finite("z", pos.z);
+        require_finite("vx", vel.x); require_finite("vy", vel.y); require_finite("vz", vel.z);
+        require_finite("wx", omega.x); require_finite("wy", omega.y); require_finite("wz", omega.z);
         id.push_back(gid);
         radius.push_back(r);
         mass.push_back(m);
@@ -72,6 +75,15 @@ struct ParticleData {
         double s = 0;
         for (double m : mass) s += m;
         return s;
+    }
+
+    /// Bytes held by the arrays (capacity).
+    [[nodiscard]] std::size_t memory_bytes() const noexcept {
+        std::size_t b = 0;
+        for (const auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &radius, &mass,
+                              &inv_mass, &inv_inertia})
+            b += v->capacity() * sizeof(double);
+        return b + species.capacity() * sizeof(int) + id.capacity() * sizeof(std::int64_t);
     }
 
     void clear_forces() noexcept {

@@ -114,6 +114,19 @@ public:
     /// Smallest contact duration over the species pairs and walls present [sqrt(D/g)].
     [[nodiscard]] double shortest_contact_duration() const noexcept { return shortest_tc_; }
 
+    /// Bytes held by the simulation state: particles, pair list and history, wall history,
+    /// neighbour-search buffers and scratch arrays (capacities).
+    [[nodiscard]] std::size_t memory_bytes() const noexcept {
+        std::size_t b = p_.memory_bytes() + pairs_.memory_bytes();
+        for (const auto& w : wall_history_) b += w.capacity() * sizeof(Vec3);
+        for (const auto& w : wall_candidates_) b += w.capacity() * sizeof(std::uint32_t);
+        b += (pair_force_.capacity() + pair_torque_.capacity()) * sizeof(Vec3);
+        b += (incidence_start_.capacity() + incidence_.capacity() + incidence_cursor_.capacity()) * sizeof(std::uint32_t);
+        b += touching_.capacity() + was_touching_.capacity();
+        if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
+        return b;
+    }
+
     /// Set the clock (for restarts): time = origin + step * dt.
     void set_clock(std::size_t step, double time) noexcept {
         step_ = step;

@@ -34,8 +34,9 @@ public:
         setup_grid(p, d, cutoff);
         bin(p);
         // unique neighbour cells of each cell (handles grids of 1 or 2 cells on periodic axes)
-        f.reserve(8 * n);
-        s.reserve(8 * n);
+        const std::size_t expected = list.size() + list.size() / 8 + 64;  // last list + 12 %
+        f.reserve(expected);
+        s.reserve(expected);
         std::array<std::size_t, 27> nb{};
         for (std::size_t i = 0; i < n; ++i) {
             const std::size_t ci = cell_of_[i];
@@ -63,9 +64,17 @@ public:
             std::sort(s.begin() + row_begin, s.end());
         }
         list.assign(std::move(f), std::move(s), n);
+        // the bins are rebuilt from scratch each time: release them between builds
+        std::vector<std::size_t>().swap(sorted_);
+        std::vector<std::size_t>().swap(cursor_);
+        std::vector<std::size_t>().swap(cell_start_);
     }
 
     [[nodiscard]] std::array<std::size_t, 3> dims() const noexcept { return dims_; }
+    [[nodiscard]] std::size_t memory_bytes() const noexcept {
+        return (cell_of_.capacity() + cell_start_.capacity() + sorted_.capacity() + cursor_.capacity()) *
+               sizeof(std::size_t);
+    }
     /// Cell index of each particle after the last build (for spatial sorting).
     [[nodiscard]] const std::vector<std::size_t>& cell_of() const noexcept { return cell_of_; }
 

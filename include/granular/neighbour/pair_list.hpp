@@ -62,6 +62,11 @@ public:
             for (auto s = row_start_[i]; s < row_start_[i + 1]; ++s)
                 if (row_partner_[s] == j) { history[k] = row_value_[s]; break; }
         }
+        // scratch is only needed during a rebuild
+        std::vector<index_type>().swap(row_start_);
+        std::vector<index_type>().swap(row_partner_);
+        std::vector<index_type>().swap(cursor_);
+        std::vector<Vec3>().swap(row_value_);
     }
 
     /// Particles were reordered: old index a is now new_index_of_old[a]. Re-orients pairs

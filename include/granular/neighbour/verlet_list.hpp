@@ -30,7 +30,7 @@ public:
     [[nodiscard]] double skin() const noexcept { return skin_; }
     [[nodiscard]] const CellGrid& grid() const noexcept { return grid_; }
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
-        return (x0_.capacity() + y0_.capacity() + z0_.capacity()) * sizeof(double);
+        return (x0_.capacity() + y0_.capacity() + z0_.capacity()) * sizeof(double) + grid_.memory_bytes();
     }
 
 private:

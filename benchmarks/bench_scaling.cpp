@@ -1,0 +1,94 @@
+// Cost per particle-step and memory per particle against N (issue 5): the shared flowing state
+// (L = 20, W = 40, H = 6) is cut to a shorter periodic cell (removing grains that would
+// overlap across the new seam) or replicated along x, keeping W and the hold-up, so the
+// flow is the same at every N. Writes CSV (and prints it); scripts/plot_scaling.py draws it.
+//   bench_scaling [--state FILE] [--csv FILE] [--max-n N] [--work PARTICLE_STEPS]
+#include <chrono>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <fmt/os.h>
+
+#include <granular/bench_state.hpp>
+
+using namespace granular;
+
+namespace {
+ParticleData resize_cell(const ParticleData& p, double L, double factor) {
+    ParticleData out;
+    const double newL = L * factor;
+    if (factor == 1.0) return p;
+    if (factor < 1.0) {
+        for (std::size_t i = 0; i < p.size(); ++i) {
+            if (p.x[i] >= newL) continue;
+            // drop grains that would overlap a grain across the new periodic seam
+            bool clash = false;
+            for (std::size_t j = 0; j < p.size() && !clash; ++j) {
+                if (p.x[j] >= newL || j == i) continue;
+                double dx = p.x[i] - p.x[j];
+                if (std::abs(dx) < newL / 2) continue;  // same image as before: no change
+                dx -= newL * std::round(dx / newL);
+                const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
+                clash = dx * dx + dy * dy + dz * dz < rs * rs && i > j;
+            }
+            if (!clash) out.add(p.id[i], p.radius[i], p.mass[i], p.position(i), p.velocity(i), p.angular_velocity(i), p.species[i]);
+        }
+    } else {
+        const auto copies = static_cast<std::size_t>(std::llround(factor));
+        std::int64_t id = 1;
+        for (std::size_t c = 0; c < copies; ++c)
+            for (std::size_t i = 0; i < p.size(); ++i) {
+                Vec3 x = p.position(i);
+                x.x += static_cast<double>(c) * L;
+                out.add(id++, p.radius[i], p.mass[i], x, p.velocity(i), p.angular_velocity(i), p.species[i]);
+            }
+    }
+    return out;
+}
+} // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"granular: cost per particle-step and memory per particle against N"};
+    std::string state = std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt", csv = "scaling.csv";
+    double max_n = 1.1e6, work = 1.0e8;
+    app.add_option("--state", state, "flowing state file")->check(CLI::ExistingFile);
+    app.add_option("--csv", csv, "output CSV");
+    app.add_option("--max-n", max_n, "largest N (approximate)");
+    app.add_option("--work", work, "particle-steps timed per size");
+    CLI11_PARSE(app, argc, argv);
+    try {
+        const auto setup = setup_from_state_file(state);
+        auto out = fmt::output_file(csv);
+        out.print("# bench_scaling on {}; dt = 2e-5, Verlet skin 0.1, 1 thread\n", state);
+        out.print("particles,length,steps,seconds,particle_steps_per_s,ns_per_particle_step,bytes_per_particle,"
+                  "contacts_per_particle,rebuilds\n");
+        fmt::print("{:>9} {:>7} {:>6} {:>14} {:>10} {:>10}\n", "N", "L", "steps", "p-steps/s", "ns/p-step", "B/part");
+        for (double factor : {0.125, 0.25, 0.5, 1.0, 4.0, 16.0, 32.0, 64.0, 128.0}) {
+            if (factor * static_cast<double>(setup.state.particles.size()) > max_n) break;
+            ParticleData p = resize_cell(setup.state.particles, setup.length, factor);
+            const double L = setup.length * factor;
+            const std::size_t n = p.size();
+            ChuteSimulation sim(std::move(p), ChuteBoundary(L, setup.width, setup.angle), setup.materials,
+                                SimulationOptions{2e-5}, VerletList(0.1));
+            sim.run(200);  // warm-up: first sort and list builds
+            const auto steps = std::max<std::size_t>(100, static_cast<std::size_t>(work / static_cast<double>(n)));
+            const auto r0 = sim.neighbours().rebuild_count();
+            const auto t0 = std::chrono::steady_clock::now();
+            sim.run(steps);
+            const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            const double rate = static_cast<double>(n) * static_cast<double>(steps) / s;
+            const double bytes = static_cast<double>(sim.memory_bytes()) / static_cast<double>(n);
+            out.print("{},{},{},{:.4f},{:.5g},{:.4g},{:.1f},{:.4f},{}\n", n, L, steps, s, rate, 1e9 / rate, bytes,
+                      static_cast<double>(sim.contact_count()) / static_cast<double>(n),
+                      sim.neighbours().rebuild_count() - r0);
+            fmt::print("{:>9} {:>7g} {:>6} {:>14.4g} {:>10.3g} {:>10.1f}\n", n, L, steps, rate, 1e9 / rate, bytes);
+        }
+    } catch (const std::exception& e) {
+        fmt::print(stderr, "error: {}\n", e.what());
+        return 1;
+    }
+    return 0;
+}
