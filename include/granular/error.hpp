@@ -58,4 +58,10 @@ inline void require_non_negative(std::string_view name, double value) {
     require_range(name, value, 0.0, bound::closed, std::numeric_limits<double>::infinity(), bound::open);
 }
 
+/// value finite (any sign).
+inline void require_finite(std::string_view name, double value) {
+    require_range(name, value, -std::numeric_limits<double>::infinity(), bound::open,
+                  std::numeric_limits<double>::infinity(), bound::open);
+}
+
 } // namespace granular
