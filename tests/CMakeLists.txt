@@ -16,7 +16,9 @@ foreach(src IN LISTS granular_test_sources)
   target_compile_definitions(${name} PRIVATE
     GRANULAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
     GRANULAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    GRANULAR_BINARY_DIR="${PROJECT_BINARY_DIR}")
+    GRANULAR_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    GRANULAR_HAVE_EXAMPLES=$<BOOL:${GRANULAR_BUILD_EXAMPLES}>
+    GRANULAR_HAVE_BENCHMARKS=$<BOOL:${GRANULAR_BUILD_BENCHMARKS}>)
   catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
 endforeach()
 
@@ -33,3 +35,19 @@ add_test(NAME package:add_subdirectory
     "${CMAKE_COMMAND} -S '${CMAKE_CURRENT_SOURCE_DIR}/package' -B '${pkg_dir}/subdir' -DUSE_SUBDIRECTORY=ON -DGRANULAR_SOURCE='${PROJECT_SOURCE_DIR}' > /dev/null && \
      ${CMAKE_COMMAND} --build '${pkg_dir}/subdir' && '${pkg_dir}/subdir/consumer'")
 set_tests_properties(package:find_package package:add_subdirectory PROPERTIES TIMEOUT 300)
+
+# Every public header compiled on its own (one translation unit per header: each must be
+# self-contained) with the project warnings; the `werror` preset builds only this target,
+# with -Werror:  cmake --preset werror && cmake --build --preset werror -j2
+file(GLOB_RECURSE granular_headers CONFIGURE_DEPENDS RELATIVE ${PROJECT_SOURCE_DIR}/include
+     ${PROJECT_SOURCE_DIR}/include/granular/*.hpp)
+list(SORT granular_headers)
+set(granular_header_tus)
+foreach(h IN LISTS granular_headers)
+  string(MAKE_C_IDENTIFIER ${h} tu)
+  set(tu ${CMAKE_CURRENT_BINARY_DIR}/all_headers/${tu}.cpp)
+  file(CONFIGURE OUTPUT ${tu} CONTENT "#include <${h}>\n")
+  list(APPEND granular_header_tus ${tu})
+endforeach()
+add_library(granular_all_headers OBJECT EXCLUDE_FROM_ALL ${granular_header_tus})
+target_link_libraries(granular_all_headers PRIVATE granular::granular granular_warnings)

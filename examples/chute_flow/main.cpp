@@ -19,6 +19,7 @@
 
 #include <granular/chute.hpp>
 #include <granular/coarse_graining.hpp>
+#include <granular/state_check.hpp>
 
 namespace fs = std::filesystem;
 using namespace granular;
@@ -71,8 +72,11 @@ int main(int argc, char** argv) {
         if (app.count("--cg-start") == 0) cg_start = total_time - 200;
     }
     if (mono) { c.diameter_small = c.diameter_large = 1.0; c.small_fraction = 1.0; }
-    if (cg_start < 0) cg_start = total_time * 2.0 / 3.0;
     try {
+        // options whose default is computed: a value given explicitly must be valid
+        if (app.count("--cutoff") != 0) require_positive("cutoff", cutoff);
+        if (app.count("--cg-zmax") != 0) require_positive("cg-zmax", cg_zmax);
+        if (app.count("--cg-start") == 0 && cg_start < 0) cg_start = total_time * 2.0 / 3.0;
         require_positive("time", total_time);
         require_positive("sample-every", sample_every);
         require_positive("cg-every", cg_every);
@@ -81,13 +85,21 @@ int main(int argc, char** argv) {
         ParticleData particles;
         if (!state.empty()) {
             const double threshold = 0.25 * (c.diameter_small + c.diameter_large);
-            particles = read_state(state, species_by_radius(threshold)).particles;
+            auto loaded = read_state(state, species_by_radius(threshold));
+            validate_state_geometry(loaded, ChuteBoundary(c.length, c.width, c.angle));
+            particles = std::move(loaded.particles);
         } else {
             particles = make_chute_particles(c);
         }
         ChuteSimulation sim(std::move(particles), ChuteBoundary(c.length, c.width, c.angle), materials,
                             SimulationOptions{dt}, VerletList(skin));
-        fs::create_directories(output);
+        // coarse graining of the y-z section (averaged along x), Lucy kernel
+        double rs = 0.5 * c.diameter_small, rl = 0.5 * c.diameter_large;
+        if (app.count("--cutoff") == 0) cutoff = cg::default_cutoff(rs, rl);
+        if (app.count("--cg-zmax") == 0) cg_zmax = 4 * c.hold_up + 4;
+        cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, cg_zmax),
+                                                {.cutoff = cutoff, .grid_spacing = grid});
+        fs::create_directories(output);  // only now: a refused input leaves no output folder
         const auto& p = sim.particles();
         const std::size_t n = p.size();
         {
@@ -107,12 +119,6 @@ int main(int argc, char** argv) {
             j.print("  \"time\": {}, \"dt\": {}, \"skin\": {}, \"cg_start\": {}, \"cg_every\": {}, \"grid\": {}\n}}\n",
                     total_time, dt, skin, cg_start, cg_every, grid);
         }
-        // coarse graining of the y-z section (averaged along x), Lucy kernel
-        double rs = 0.5 * c.diameter_small, rl = 0.5 * c.diameter_large;
-        if (cutoff <= 0) cutoff = cg::default_cutoff(rs, rl);
-        if (cg_zmax <= 0) cg_zmax = 4 * c.hold_up + 4;
-        cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, cg_zmax),
-                                                {.cutoff = cutoff, .grid_spacing = grid});
         cg::TimeAverage average(cgr, 10);
         std::vector<int> species;
 

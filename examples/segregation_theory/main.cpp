@@ -138,6 +138,7 @@ int main(int argc, char** argv) {
     model.r_L = r_L;
     kt::detail::require_positive("segregation_theory", "--r-small", r_S);
     kt::detail::require_positive("segregation_theory", "--r-large", r_L);
+    if (density_L) kt::detail::require_positive("segregation_theory", "--density-large", *density_L);
     model.m_S = 8 * r_S * r_S * r_S * density;  // in m*: (4/3) pi r^3 rho, rho* = 6 m*/(pi D^3)
     model.m_L = 8 * r_L * r_L * r_L * density_L.value_or(density);
     model.same_material = !density_L || *density_L == density;

@@ -17,6 +17,7 @@
 #include "granular/neighbour/verlet_list.hpp"
 #include "granular/observables.hpp"
 #include "granular/simulator.hpp"
+#include "granular/state_check.hpp"
 #include "granular/state_io.hpp"
 
 namespace granular {

@@ -17,7 +17,7 @@ public:
         if (species_count < 1) require_range("species_count", species_count, 1, bound::closed, 1e9, bound::closed);
         pair.validate("grain-grain material");
         wall.validate("grain-wall material");
-        pairs_.assign(static_cast<std::size_t>(n_ * n_), pair);
+        pairs_.assign(static_cast<std::size_t>(n_) * static_cast<std::size_t>(n_), pair);
         walls_.assign(static_cast<std::size_t>(n_), wall);
     }
     /// The paper's sets (section 2) for `species_count` species of the same material.

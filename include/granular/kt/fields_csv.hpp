@@ -8,7 +8,8 @@
 // rebuilt from the unique y and z values (equal within 1e-9 of the coordinate range), and
 // every (y, z) pair must appear exactly once. Values are parsed with std::from_chars; "nan"
 // and "inf" are accepted except in y and z (a coarse-graining writer may mark empty cells
-// with NaN). Any malformed input throws std::runtime_error "FILE:LINE: what".
+// with NaN). The last line must end with a newline (a file cut short mid-line is refused).
+// Any malformed input throws std::runtime_error "FILE:LINE: what".
 //
 // Standard library and Eigen only.
 #pragma once
@@ -125,6 +126,8 @@ inline FieldsTable parse_fields_csv(std::istream& in, const std::string& source)
     ++lineno;
     const std::string_view line = detail::trim(raw);
     if (line.empty()) continue;
+    if (in.eof())  // getline stopped at the end of the data, not at a newline
+      detail::csv_error(source, lineno, "last line has no terminating newline (truncated file?)");
     if (line.front() == '#') {
       t.comments.emplace_back(line.substr(1));
       continue;
