@@ -4,8 +4,10 @@
 // 20 time units, fields averaged over the last third) that runs in about a minute on one
 // core; --paper switches to the paper's cell (L = 20, W = 40, H = 6) and times, and
 // --d-small 0.75 --d-large 1.5 to the paper's main mixture. Writes to --output:
-//   parameters.json, timeseries.csv, fields.csv (+ fields.vti), final_state.txt, fields.png
-#include <chrono>
+//   parameters.json, timeseries.csv, steady_state.csv, fields.csv (+ fields.vti), final_state.txt,
+//   fields.png. The run goes through granular::RunDriver (include/granular/run_driver.hpp):
+//   progress on stderr, checkpoints every --checkpoint-every time units, and an interrupted run
+//   resumes from its checkpoint when the same command is run again.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -15,10 +17,11 @@
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
-#include <fmt/os.h>
 
 #include <granular/chute.hpp>
 #include <granular/coarse_graining.hpp>
+#include <granular/run_driver.hpp>
+#include <granular/study.hpp>
 #include <granular/state_check.hpp>
 
 namespace fs = std::filesystem;
@@ -36,7 +39,8 @@ int main(int argc, char** argv) {
     double total_time = 20, dt = 2e-5, sample_every = 0.1, cg_start = -1, cg_every = 0.05, grid = 0.25, skin = 0.1;
     double cutoff = -1, cg_zmax = -1;
     std::string output = "out/chute", state;
-    bool paper = false, mono = false, quiet = false, plot = true;
+    bool paper = false, mono = false, quiet = false, plot = true, steady = false, fresh = false, keep_checkpoint = false;
+    double steady_window = 2.0, checkpoint_every = 5.0;
     app.add_flag("--paper", paper, "paper scale: L = 20, W = 40, H = 6, time 1200, fields averaged over the last 200, 0.75/1.5 mixture");
     app.add_option("--angle", c.angle, "inclination theta [deg], [0, 90)")->capture_default_str();
     app.add_option("--length", c.length, "periodic length L [D]")->capture_default_str();
@@ -62,6 +66,11 @@ int main(int argc, char** argv) {
     app.add_option("--state", state, "start from this state file instead of the lattice")->check(CLI::ExistingFile);
     app.add_option("--output", output, "output folder")->capture_default_str();
     app.add_flag("--quiet", quiet, "no progress on stderr");
+    app.add_flag("--steady", steady, "end the transient at steady state (1 % criterion, docs/studies.md); --cg-start is then the maximum");
+    app.add_option("--steady-window", steady_window, "window of the steady-state criterion [time units]")->capture_default_str();
+    app.add_option("--checkpoint-every", checkpoint_every, "checkpoint interval [time units] (0: none); a run with a checkpoint in --output resumes")->capture_default_str();
+    app.add_flag("--fresh", fresh, "ignore a checkpoint left in --output by an interrupted run");
+    app.add_flag("--keep-checkpoint", keep_checkpoint, "keep the last checkpoint.bin after the run");
     app.add_flag("!--no-plot", plot, "do not call scripts/plot_fields.py");
     CLI11_PARSE(app, argc, argv);
     if (paper) {
@@ -99,70 +108,54 @@ int main(int argc, char** argv) {
         if (app.count("--cg-zmax") == 0) cg_zmax = 4 * c.hold_up + 4;
         cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, cg_zmax),
                                                 {.cutoff = cutoff, .grid_spacing = grid});
+        RunPlan plan;  // fixed-length transient (or to steady state with --steady), then averaging
+        plan.max_transient = cg_start;
+        plan.average_time = total_time - cg_start;
+        plan.detect_steady = steady;
+        plan.steady.window = steady_window;
+        plan.sample_every = sample_every;
+        plan.cg_every = cg_every;
+        plan.checkpoint_every = checkpoint_every;
+        plan.snapshots_per_block = 10;
+        plan.validate();
+        study::CaseSpec spec;  // for the parameters record and the checkpoint fingerprint
+        spec.name = fs::path(output).filename().string();
+        spec.chute = c;
+        spec.mu_gg = mu_gg;
+        spec.dt = dt;
+        spec.skin = skin;
+        spec.grid_spacing = grid;
+        spec.zmax = cg_zmax;
+        spec.state = state;
+        spec.plan = plan;
+        const std::string fingerprint = spec.fingerprint() + fmt::format(" cutoff={:.17g}", cutoff);
+        if (fresh && fs::exists(output + "/checkpoint.bin")) fs::remove(output + "/checkpoint.bin");
         fs::create_directories(output);  // only now: a refused input leaves no output folder
         const auto& p = sim.particles();
         const std::size_t n = p.size();
-        {
-            auto j = fmt::output_file(output + "/parameters.json");
-            j.print("{{\n  \"library\": \"granular\", \"version\": \"0.1.0\",\n");
-            j.print("  \"angle\": {}, \"length\": {}, \"width\": {}, \"hold_up\": {},\n", c.angle, c.length, c.width, c.hold_up);
-            j.print("  \"diameter_small\": {}, \"diameter_large\": {}, \"small_fraction\": {}, \"polydispersity\": {},\n",
-                    c.diameter_small, c.diameter_large, c.small_fraction, c.polydispersity);
-            j.print("  \"initial_velocity\": {}, \"seed\": {}, \"state\": \"{}\", \"particles\": {},\n", c.initial_velocity,
-                    c.seed, state, n);
-            const auto& gg = materials.pair(0, 0);
-            const auto& gw = materials.wall(0);
-            j.print("  \"grain_grain\": {{\"kn\": {}, \"en\": {}, \"et\": {}, \"mu\": {}, \"kt\": {}}},\n", gg.normal_stiffness,
-                    gg.normal_restitution, gg.tangential_restitution, gg.friction, tangential_stiffness(gg));
-            j.print("  \"grain_wall\": {{\"kn\": {}, \"en\": {}, \"et\": {}, \"mu\": {}, \"kt\": {}}},\n", gw.normal_stiffness,
-                    gw.normal_restitution, gw.tangential_restitution, gw.friction, tangential_stiffness(gw));
-            j.print("  \"time\": {}, \"dt\": {}, \"skin\": {}, \"cg_start\": {}, \"cg_every\": {}, \"grid\": {}\n}}\n",
-                    total_time, dt, skin, cg_start, cg_every, grid);
-        }
-        cg::TimeAverage average(cgr, 10);
-        std::vector<int> species;
-
-        auto ts = fmt::output_file(output + "/timeseries.csv");
-        ts.print("{}\n", flow_csv_header());
-        const auto steps = static_cast<std::size_t>(std::llround(total_time / dt));
-        const auto sample_steps = std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(sample_every / dt)));
-        const auto cg_steps = std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(cg_every / dt)));
-        const auto cg_first = static_cast<std::size_t>(std::llround(cg_start / dt));
-        const auto t0 = std::chrono::steady_clock::now();
-        auto last_report = t0;
-        for (std::size_t s = 1; s <= steps; ++s) {
-            sim.step();
-            if (s % sample_steps == 0)
-                ts.print("{}\n", flow_csv_row(measure_flow(p, c.length, sim.time(), sim.contact_count())));
-            if (s >= cg_first && s % cg_steps == 0) {
-                cg::ParticleSpans spans{p.x, p.y, p.z, p.vx, p.vy, p.vz, p.radius, p.mass, p.species};
-                average.add(cgr.moments(spans));
-            }
-            const auto now = std::chrono::steady_clock::now();
-            if (!quiet && (now - last_report > std::chrono::seconds(2) || s == steps)) {
-                last_report = now;
-                const double el = std::chrono::duration<double>(now - t0).count();
-                const double rate = static_cast<double>(n) * static_cast<double>(s) / el;
-                fmt::print(stderr, "\rt = {:8.3f} / {:g}  ({:5.1f} %)  {:.3g} particle-steps/s  ETA {:6.0f} s   ",
-                           sim.time(), total_time, 100.0 * static_cast<double>(s) / static_cast<double>(steps), rate,
-                           el / static_cast<double>(s) * static_cast<double>(steps - s));
-            }
-        }
-        if (!quiet) fmt::print(stderr, "\n");
-        ts.close();
-        write_state(output + "/final_state.txt", p,
-                    {fmt::format(" granular-chute final state, time {}, angle {}, L = {}, W = {}", sim.time(), c.angle,
-                                 c.length, c.width)});
-        const auto fields = average.result();
-        cg::write_csv(fields, output + "/fields.csv");
-        cg::write_vti(fields, output + "/fields.vti");
+        write_file_atomically(output + "/parameters.json",
+                              fmt::format("{{\n  \"program\": \"granular-chute\", \"library\": \"granular\", "
+                                          "\"version\": \"{}\",\n  \"particles\": {}, \"cutoff\": {:.17g},\n  "
+                                          "\"case\": {}\n}}\n",
+                                          version_string, n, cutoff, study::case_json(spec)));
+        RunDriver driver(sim, cgr, plan, output, fingerprint, Progress(quiet));
+        if (driver.resume() && !quiet)
+            fmt::print(stderr, "resumed from {} at t = {:g}\n", driver.checkpoint_path(), sim.time());
+        const RunResult r = driver.run();
+        if (fs::exists(driver.checkpoint_path()) && !keep_checkpoint) fs::remove(driver.checkpoint_path());
+        const auto& fields = r.fields;
         const auto o = measure_flow(p, c.length, sim.time(), sim.contact_count());
         fmt::print("particles: {}  time: {:g}  mass flow Q = {:.4g} (small {:.4g}, large {:.4g})\n", n, sim.time(),
                    o.mass_flow, o.mass_flow_small, o.mass_flow_large);
         fmt::print("centre of mass z: mixture {:.3f}, small {:.3f}, large {:.3f}; mean v_x {:.3f}\n", o.com_height,
                    o.com_height_small, o.com_height_large, o.mean_vx);
-        fmt::print("fields averaged over {} snapshots from t = {:g}\n", fields.snapshots, cg_start);
-        fmt::print("wrote {}/{{parameters.json,timeseries.csv,fields.csv,fields.vti,final_state.txt}}\n", output);
+        fmt::print("fields averaged over {} snapshots from t = {:g}{}\n", fields.snapshots, r.transient_end,
+                   steady ? (r.steady_reached ? fmt::format(" (steady state at t = {:g})", r.steady_time)
+                                              : std::string(" (steady state not reached: --cg-start is the maximum)"))
+                          : std::string());
+        fmt::print("{:.3g} particle-steps/s, {:.0f} s\n", r.particle_steps_per_second, r.wall_seconds);
+        fmt::print("wrote {}/{{parameters.json,timeseries.csv,steady_state.csv,fields.csv,fields.vti,final_state.txt}}\n",
+                   output);
         const std::string script = std::string(GRANULAR_SCRIPTS_DIR) + "/plot_fields.py";
         if (plot && fs::exists(script) && fs::exists("/usr/bin/python3")) {
             const std::string cmd = fmt::format("/usr/bin/python3 '{}' '{}/fields.csv' -o '{}/fields.png' --profile-y {}",
