@@ -112,7 +112,7 @@ TEST_CASE("drifting signal: a drift above 1 % per window is never steady", "[ste
     }
 }
 
-TEST_CASE("steady-state detector: save/load continues identically; validation", "[steady]") {
+TEST_CASE("steady-state detector: save/load continues identically, validation", "[steady]") {
     auto f = [](double t) { return std::vector<double>{10 * (1 + std::exp(-t / 20)), 2 + 0.001 * std::sin(t)}; };
     SteadyStateDetector a({"a", "b"}, 0.1, opts(5)), b({"a", "b"}, 0.1, opts(5));
     int i = 1;

@@ -231,7 +231,7 @@ TEST_CASE("study programs refuse bad options with the option, value and allowed 
     }
 }
 
-TEST_CASE("study records: exact round trip, truncated files rejected; version matches CMake", "[studies]") {
+TEST_CASE("study records: exact round trip, truncated files rejected, version matches CMake", "[studies]") {
     Record r;
     r.set("name", "bi \"theta\" 35");
     r.set("x", 0.1 + 0.2);

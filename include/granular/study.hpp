@@ -263,6 +263,18 @@ struct CaseSpec {
     RunPlan plan;
 
     [[nodiscard]] double grid_top() const { return zmax > 0 ? zmax : 4 * chute.hold_up + 4; }
+    /// Check every parameter (before anything is written); throws parameter_error.
+    void validate() const {
+        chute.validate();
+        plan.validate();
+        require_positive("dt", dt);
+        require_positive("skin", skin);
+        require_positive("grid", grid_spacing);
+        (void)paper_materials(mu_gg);
+        if (plan.steady.window < plan.sample_every)
+            throw parameter_error(fmt::format("steady window = {:g} is outside the allowed range [sample interval = "
+                                              "{:g}, inf)", plan.steady.window, plan.sample_every));
+    }
     [[nodiscard]] double cutoff() const {
         return cg::default_cutoff(0.5 * chute.diameter_small, 0.5 * chute.diameter_large);
     }
@@ -317,6 +329,7 @@ inline std::string case_json(const CaseSpec& s) {
 inline void write_parameters(const std::string& path, const std::string& program, const ScaleSettings& scale,
                              const std::string& command_line, const Record& study,
                              const std::vector<CaseSpec>& cases) {
+    for (const auto& c : cases) c.validate();  // refuse bad input before writing anything
     std::string s = "{\n";
     s += fmt::format("  \"program\": {},\n  \"library\": \"granular\",\n  \"version\": \"{}\",\n", Record::quote(program),
                      version_string);
