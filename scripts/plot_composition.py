@@ -13,6 +13,7 @@ import argparse
 import csv
 import os
 import sys
+import textwrap
 
 import matplotlib
 
@@ -44,7 +45,7 @@ def main():
     comments, rows = read_csv(os.path.join(a.outdir, "summary.csv"))
     if not rows:
         sys.exit(f"{a.outdir}/summary.csv: no cases")
-    note = comments[0] if comments else ""
+    note = textwrap.fill(comments[0], 100) if comments else ""
     angles = sorted({num(r, "angle") for r in rows})
     cmap = plt.get_cmap("viridis")
 

@@ -16,6 +16,7 @@ import argparse
 import csv
 import os
 import sys
+import textwrap
 
 import matplotlib
 
@@ -84,8 +85,8 @@ def maps_figure(outdir, rows, fields, out, dpi, scale_note):
             else:
                 vmax_ = vmax
             im = ax.pcolormesh(Y, Z, field, shading="auto", cmap=cmap, vmin=vmin, vmax=vmax_)
-            if stream and "psi" in g and np.ptp(g["psi"]) > 0:
-                ax.contour(Y, Z, g["psi"], levels=12, colors="k", linewidths=0.5)
+            if stream and "psi" in g and np.ptp(g["psi"]) > 0:  # streamlines inside the flow only
+                ax.contour(Y, Z, np.ma.masked_where(g["c"] < 0.05, g["psi"]), levels=12, colors="k", linewidths=0.5)
             ax.set_ylim(z[0], zmax)
             ax.set_aspect("equal")
             if i == 0:
@@ -143,7 +144,7 @@ def com_figure(rows, out, dpi, scale_note):
     ax.set_ylabel("centre of mass $z$ / D")
     ax.legend(fontsize=8)
     ax.set_title("centre of mass vs inclination (50:50, 0.75/1.5 D)", fontsize=9)
-    fig.suptitle(scale_note, fontsize=7)
+    fig.suptitle(textwrap.fill(scale_note.replace("\n", " "), 75), fontsize=6)
     fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out
@@ -155,7 +156,7 @@ def main():
     ap.add_argument("--dpi", type=int, default=110)
     a = ap.parse_args()
     comments, rows = read_summary(os.path.join(a.outdir, "summary.csv"))
-    note = comments[0] if comments else ""
+    note = textwrap.fill(comments[0], 110) if comments else ""
     mono = sorted([r for r in rows if r.get("mixture") == "mono"], key=lambda r: num(r, "angle"))
     bi = sorted([r for r in rows if r.get("mixture") == "bi"], key=lambda r: num(r, "angle"))
     written = []
