@@ -26,7 +26,21 @@
 namespace fs = std::filesystem;
 using granular::study::Record;
 
+#ifndef GRANULAR_HAVE_EXAMPLES
+#define GRANULAR_HAVE_EXAMPLES 1
+#endif
+
 namespace {
+
+/// The study program, or SKIP-like early return when this configuration builds no examples
+/// (e.g. the sanitize preset with -DGRANULAR_BUILD_EXAMPLES=OFF).
+#define REQUIRE_EXAMPLES()                                                                        \
+    do {                                                                                         \
+        if (!GRANULAR_HAVE_EXAMPLES) {                                                           \
+            WARN("examples not built in this configuration: study smoke test skipped");         \
+            return;                                                                              \
+        }                                                                                        \
+    } while (0)
 
 std::string program(const std::string& dir, const std::string& exe) {
     const std::string p = std::string(GRANULAR_BINARY_DIR) + "/examples/" + dir + "/" + exe;
@@ -79,6 +93,7 @@ std::string plot_flag() { return have_matplotlib() ? "" : " --no-plot"; }
 } // namespace
 
 TEST_CASE("regime map, tiny scale: every output of the study", "[studies][smoke]") {
+    REQUIRE_EXAMPLES();
     const std::string out = scratch("regime_map");
     std::string log;
     REQUIRE(run(program("regime_map", "granular-regime-map") + " --scale tiny --angles 20,35 -o " + out + plot_flag(),
@@ -118,6 +133,7 @@ TEST_CASE("regime map, tiny scale: every output of the study", "[studies][smoke]
 }
 
 TEST_CASE("composition sweep, tiny scale", "[studies][smoke]") {
+    REQUIRE_EXAMPLES();
     const std::string out = scratch("composition");
     std::string log;
     REQUIRE(run(program("composition_sweep", "granular-composition-sweep") +
@@ -140,6 +156,7 @@ TEST_CASE("composition sweep, tiny scale", "[studies][smoke]") {
 }
 
 TEST_CASE("theory comparison, tiny scale", "[studies][smoke]") {
+    REQUIRE_EXAMPLES();
     const std::string out = scratch("theory");
     std::string log;
     REQUIRE(run(program("theory_comparison", "granular-theory-comparison") + " --scale tiny -q -o " + out + plot_flag(),
@@ -153,6 +170,7 @@ TEST_CASE("theory comparison, tiny scale", "[studies][smoke]") {
 }
 
 TEST_CASE("a study killed with SIGKILL resumes where it stopped and gives the same results", "[studies][kill]") {
+    REQUIRE_EXAMPLES();
     const std::string ref = scratch("killed_reference"), out = scratch("killed");
     const std::string exe = program("regime_map", "granular-regime-map");
     const std::vector<std::string> args{exe, "--scale", "tiny", "--angles", "20,35", "--mixtures", "mono",
@@ -207,6 +225,7 @@ TEST_CASE("a study killed with SIGKILL resumes where it stopped and gives the sa
 }
 
 TEST_CASE("study programs refuse bad options with the option, value and allowed range", "[studies]") {
+    REQUIRE_EXAMPLES();
     const std::string out = scratch("bad");
     const std::string exe = program("regime_map", "granular-regime-map");
     std::string log;
