@@ -48,6 +48,21 @@ TEST_CASE("monodisperse set-up: one species, D = 1 +- 8 %", "[setup]") {
     CHECK(p.size() == Approx(9167).epsilon(0.02));
 }
 
+TEST_CASE("species are size classes also when one class is absent", "[setup]") {
+    ChuteParameters c;
+    c.length = 10;
+    c.width = 10;
+    c.hold_up = 2;
+    c.small_fraction = 0.0;  // all large
+    const auto large = make_chute_particles(c);
+    CHECK(std::all_of(large.species.begin(), large.species.end(), [](int s) { return s == 1; }));
+    c.small_fraction = 1.0;  // all small
+    const auto p = make_chute_particles(c);
+    CHECK(p.species_count() == 1);
+    CHECK(*std::min_element(p.radius.begin(), p.radius.end()) >= 0.5 * 0.75 * 0.92);
+    CHECK(*std::max_element(p.radius.begin(), p.radius.end()) <= 0.5 * 0.75 * 1.08);
+}
+
 TEST_CASE("seed fixes the state", "[setup]") {
     ChuteParameters c;
     c.length = 10;

@@ -62,7 +62,10 @@ bool have_matplotlib() {
 
 /// Run a shell command, capture stdout+stderr into `output`; returns the exit status.
 int run(const std::string& cmd, std::string* output = nullptr) {
-    const std::string log = std::string(GRANULAR_BINARY_DIR) + "/test_studies/last_command.log";
+    // one log per process and call: CTest runs the cases of this file in parallel
+    static int calls = 0;
+    const std::string log = std::string(GRANULAR_BINARY_DIR) + "/test_studies/command_" + std::to_string(::getpid()) +
+                            "_" + std::to_string(calls++) + ".log";
     fs::create_directories(fs::path(log).parent_path());
     const int rc = std::system((cmd + " > '" + log + "' 2>&1").c_str());
     std::ifstream in(log);

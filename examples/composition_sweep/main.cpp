@@ -65,14 +65,6 @@ int main(int argc, char** argv) {
 
         const auto records = run_cases(cases, cli.options, [&](const CaseSpec& spec, const RunResult& r,
                                                                const std::string& folder, Record& rec) {
-            // Phi_S = 0: the set-up labels the (large) grains species 0; report them as large
-            if (spec.chute.small_fraction <= 0.0)
-                for (const char* q : {"mass_flow", "com_height", "cg_mass_flow"}) {
-                    const std::string s = std::string(q) + "_small", l = std::string(q) + "_large";
-                    const double vs = rec.number(s), vl = rec.number(l);
-                    rec.set(s, vl);
-                    rec.set(l, vs);
-                }
             const double yc = 0.5 * spec.chute.width;
             const auto prof = cg::vertical_profile(r.fields, yc);
             std::string csv = fmt::format("# vertical profiles at the channel centre y = {:g}, {} (Phi_S = {:g}, theta = "

@@ -71,7 +71,8 @@ struct ChuteParameters {
     [[nodiscard]] double target_mass() const noexcept { return hold_up * density * length * width; }
 };
 
-/// Build the initial particles. Species 0 = small, 1 = large; ids 1..N.
+/// Build the initial particles. Species 0 = small, 1 = large (also when only one class is
+/// present: Phi_S = 1 gives species 0 only, Phi_S = 0 species 1 only); ids 1..N.
 /// Throws parameter_error if a parameter is out of range or the lattice does not fit.
 inline ParticleData make_chute_particles(const ChuteParameters& c) {
     c.validate();
@@ -122,8 +123,8 @@ inline ParticleData make_chute_particles(const ChuteParameters& c) {
         const Vec3 pos{(static_cast<double>(ix) + 0.5) * sx + jx, (static_cast<double>(iy) + 0.5) * sy + jy,
                        c.drop_height + (static_cast<double>(layer) + 0.5) * a + jz};
         const double r = 0.5 * grains[k].diameter;
-        // monodisperse set-up: one species only
-        const int sp = c.small_fraction >= 1.0 || c.small_fraction <= 0.0 ? 0 : grains[k].species;
+        // species = size class: 0 small, 1 large (an all-large set-up, Phi_S = 0, is species 1)
+        const int sp = grains[k].species;
         p.add(static_cast<std::int64_t>(k + 1), r, sphere_mass(r, c.density), pos, {c.initial_velocity, 0, 0}, {},
               sp);
     }

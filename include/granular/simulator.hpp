@@ -350,7 +350,7 @@ private:
         std::uint8_t* was = was_touching_.data();
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
-        const int nt = options_.threads;
+        [[maybe_unused]] const int nt = options_.threads;
 #pragma omp parallel num_threads(nt) reduction(+ : contacts) reduction(max : excess)
         {
 #ifdef _OPENMP
