@@ -25,7 +25,10 @@
 #include <granular/chute.hpp>
 #include <granular/coarse_graining.hpp>
 #include <granular/kinetic_theory.hpp>
+#include <granular/regime.hpp>
+#include <granular/run_driver.hpp>
 #include <granular/state_check.hpp>
+#include <granular/steady_state.hpp>
 
 #ifndef GRANULAR_HAVE_EXAMPLES
 #define GRANULAR_HAVE_EXAMPLES 1
@@ -164,59 +167,59 @@ const char* bench_header =
 // Chute set-up: ChuteParameters (make_chute_particles), parameter_error
 // =======================================================================================
 
-TEST_CASE("setup: angle in [0, 90)", "[parameters][setup]") {
+TEST_CASE("setup: 0 <= angle < 90", "[parameters][setup]") {
     ChuteParameters c; c.angle = 90;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"angle = 90", "[0, 90)"});
 }
-TEST_CASE("setup: length in (0, inf)", "[parameters][setup]") {
+TEST_CASE("setup: 0 < length", "[parameters][setup]") {
     ChuteParameters c; c.length = 0;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"length = 0", "(0, inf)"});
 }
-TEST_CASE("setup: width in (0, inf)", "[parameters][setup]") {
+TEST_CASE("setup: 0 < width", "[parameters][setup]") {
     ChuteParameters c; c.width = -4;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"width = -4", "(0, inf)"});
 }
-TEST_CASE("setup: hold_up in (0, inf)", "[parameters][setup]") {
+TEST_CASE("setup: 0 < hold_up", "[parameters][setup]") {
     ChuteParameters c; c.hold_up = 0;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"hold_up = 0", "(0, inf)"});
 }
-TEST_CASE("setup: diameter_small in (0, inf)", "[parameters][setup]") {
+TEST_CASE("setup: 0 < diameter_small", "[parameters][setup]") {
     ChuteParameters c; c.diameter_small = -0.75;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"diameter_small = -0.75", "(0, inf)"});
 }
-TEST_CASE("setup: diameter_large in (0, inf), NaN refused", "[parameters][setup]") {
+TEST_CASE("setup: 0 < diameter_large, NaN refused", "[parameters][setup]") {
     ChuteParameters c; c.diameter_large = std::nan("");
     refused<parameter_error>([&] { make_chute_particles(c); }, {"diameter_large = nan", "(0, inf)"});
 }
-TEST_CASE("setup: small_fraction in [0, 1]", "[parameters][setup]") {
+TEST_CASE("setup: 0 <= small_fraction <= 1", "[parameters][setup]") {
     ChuteParameters c; c.small_fraction = 1.5;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"small_fraction = 1.5", "[0, 1]"});
 }
-TEST_CASE("setup: polydispersity in [0, 0.5)", "[parameters][setup]") {
+TEST_CASE("setup: 0 <= polydispersity < 0.5", "[parameters][setup]") {
     ChuteParameters c; c.polydispersity = 0.5;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"polydispersity = 0.5", "[0, 0.5)"});
 }
-TEST_CASE("setup: density in (0, inf)", "[parameters][setup]") {
+TEST_CASE("setup: 0 < density", "[parameters][setup]") {
     ChuteParameters c; c.density = 0;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"density = 0", "(0, inf)"});
 }
-TEST_CASE("setup: initial_velocity in [-1000, 1000]", "[parameters][setup]") {
+TEST_CASE("setup: -1000 <= initial_velocity <= 1000", "[parameters][setup]") {
     ChuteParameters c; c.initial_velocity = 2000;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"initial_velocity = 2000", "[-1000, 1000]"});
 }
-TEST_CASE("setup: drop_height in [0, inf)", "[parameters][setup]") {
+TEST_CASE("setup: 0 <= drop_height", "[parameters][setup]") {
     ChuteParameters c; c.drop_height = -0.1;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"drop_height = -0.1", "[0, inf)"});
 }
-TEST_CASE("setup: lattice_gap in [0, 10]", "[parameters][setup]") {
+TEST_CASE("setup: 0 <= lattice_gap <= 10", "[parameters][setup]") {
     ChuteParameters c; c.lattice_gap = 11;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"lattice_gap = 11", "[0, 10]"});
 }
-TEST_CASE("setup: lattice_jitter in [0, gap/2 x largest diameter)", "[parameters][setup]") {
+TEST_CASE("setup: 0 <= lattice_jitter < gap/2 x largest diameter", "[parameters][setup]") {
     ChuteParameters c; c.lattice_jitter = 0.5;  // defaults: 0.5 x 0.05 x 1.5 x 1.08 = 0.0405
     refused<parameter_error>([&] { make_chute_particles(c); }, {"lattice_jitter = 0.5", "[0, 0.0405)"});
 }
-TEST_CASE("setup: max_height in (0, inf)", "[parameters][setup]") {
+TEST_CASE("setup: 0 < max_height", "[parameters][setup]") {
     ChuteParameters c; c.max_height = -1;
     refused<parameter_error>([&] { make_chute_particles(c); }, {"max_height = -1", "(0, inf)"});
 }
@@ -234,55 +237,55 @@ TEST_CASE("setup: the lattice must fit below max_height", "[parameters][setup]")
 // Boundary, materials, particles: parameter_error
 // =======================================================================================
 
-TEST_CASE("boundary: gravity in [0, inf)", "[parameters][boundary]") {
+TEST_CASE("boundary: 0 <= gravity", "[parameters][boundary]") {
     refused<parameter_error>([] { ChuteBoundary(20, 40, 35, -1); }, {"gravity = -1", "[0, inf)"});
 }
-TEST_CASE("boundary: angle of ChuteBoundary in [0, 90)", "[parameters][boundary]") {
+TEST_CASE("boundary: ChuteBoundary 0 <= angle < 90", "[parameters][boundary]") {
     refused<parameter_error>([] { ChuteBoundary(20, 40, -5); }, {"angle = -5", "[0, 90)"});
 }
-TEST_CASE("material: normal_stiffness in (0, inf)", "[parameters][material]") {
+TEST_CASE("material: 0 < normal_stiffness", "[parameters][material]") {
     MaterialPair m = paper_grain_grain(); m.normal_stiffness = 0;
     refused<parameter_error>([&] { MaterialTable(2, m, paper_grain_wall()); },
                              {"grain-grain material.normal_stiffness = 0", "(0, inf)"});
 }
-TEST_CASE("material: normal_restitution in (0, 1]", "[parameters][material]") {
+TEST_CASE("material: 0 < normal_restitution <= 1", "[parameters][material]") {
     MaterialPair m = paper_grain_wall(); m.normal_restitution = 1.2;
     refused<parameter_error>([&] { MaterialTable(2, paper_grain_grain(), m); },
                              {"grain-wall material.normal_restitution = 1.2", "(0, 1]"});
 }
-TEST_CASE("material: tangential_restitution in (0, 1]", "[parameters][material]") {
+TEST_CASE("material: 0 < tangential_restitution <= 1", "[parameters][material]") {
     MaterialPair m = paper_grain_grain(); m.tangential_restitution = 0;
     refused<parameter_error>([&] { MaterialTable(2, m, paper_grain_wall()); },
                              {"tangential_restitution = 0", "(0, 1]"});
 }
-TEST_CASE("material: friction in [0, inf)", "[parameters][material]") {
+TEST_CASE("material: 0 <= friction", "[parameters][material]") {
     MaterialPair m = paper_grain_grain(); m.friction = -0.33;
     refused<parameter_error>([&] { MaterialTable(2, m, paper_grain_wall()); }, {"friction = -0.33", "[0, inf)"});
 }
-TEST_CASE("material: tangential_stiffness_ratio negative (paper relation) or in (0, inf)", "[parameters][material]") {
+TEST_CASE("material: tangential_stiffness_ratio negative (paper relation) or > 0", "[parameters][material]") {
     MaterialPair m = paper_grain_grain(); m.tangential_stiffness_ratio = 0;
     refused<parameter_error>([&] { MaterialTable(2, m, paper_grain_wall()); },
                              {"tangential_stiffness_ratio = 0", "(0, inf)"});
     m.tangential_stiffness_ratio = std::nan("");
     refused<parameter_error>([&] { MaterialTable(2, m, paper_grain_wall()); }, {"tangential_stiffness_ratio = nan"});
 }
-TEST_CASE("material: species_count in [1, 1e9]", "[parameters][material]") {
+TEST_CASE("material: 1 <= species_count <= 1e9", "[parameters][material]") {
     refused<parameter_error>([] { MaterialTable(0, paper_grain_grain(), paper_grain_wall()); },
                              {"species_count = 0", "[1, 1e+09]"});
 }
-TEST_CASE("material: species index of a material table in [0, species_count - 1]", "[parameters][material]") {
+TEST_CASE("material: 0 <= species index of a material table <= species_count - 1", "[parameters][material]") {
     MaterialTable t = MaterialTable::paper(2);
     refused<parameter_error>([&] { t.set_pair(2, 0, paper_grain_grain()); }, {"species = 2", "[0, 1]"});
 }
-TEST_CASE("particles: radius in (0, inf)", "[parameters][particles]") {
+TEST_CASE("particles: 0 < radius", "[parameters][particles]") {
     ParticleData p;
     refused<parameter_error>([&] { p.add(1, -0.5, 1.0, {}); }, {"radius = -0.5", "(0, inf)"});
 }
-TEST_CASE("particles: mass in (0, inf)", "[parameters][particles]") {
+TEST_CASE("particles: 0 < mass", "[parameters][particles]") {
     ParticleData p;
     refused<parameter_error>([&] { p.add(1, 0.5, 0.0, {}); }, {"mass = 0", "(0, inf)"});
 }
-TEST_CASE("particles: species in [0, inf)", "[parameters][particles]") {
+TEST_CASE("particles: 0 <= species", "[parameters][particles]") {
     ParticleData p;
     refused<parameter_error>([&] { p.add(1, 0.5, 1.0, {}, {}, {}, -1); }, {"species = -1", "[0, inf)"});
 }
@@ -298,28 +301,28 @@ TEST_CASE("particles: position and velocities finite", "[parameters][particles]"
 // Simulation options and neighbour search: parameter_error
 // =======================================================================================
 
-TEST_CASE("simulation: time_step in (0, t_c/50]", "[parameters][simulation]") {
+TEST_CASE("simulation: 0 < time_step <= t_c/50", "[parameters][simulation]") {
     refused<parameter_error>([] { make_chute_simulation(small_chute(), paper_materials(), SimulationOptions{0.01}); },
                              {"time_step = 0.01", "(0, t_c/50 = ", "t_c = 0.00"});
     refused<parameter_error>([] { make_chute_simulation(small_chute(), paper_materials(), SimulationOptions{-2e-5}); },
                              {"time_step = -2e-05", "allowed range (0, t_c/50"});
 }
-TEST_CASE("simulation: check_every in [0, 1e9]", "[parameters][simulation]") {
+TEST_CASE("simulation: 0 <= check_every <= 1e9", "[parameters][simulation]") {
     SimulationOptions o; o.check_every = -1;
     refused<parameter_error>([&] { make_chute_simulation(small_chute(), paper_materials(), o); },
                              {"check_every = -1", "[0, 1e+09]"});
 }
-TEST_CASE("simulation: threads in [1, 1024]", "[parameters][simulation]") {
+TEST_CASE("simulation: 1 <= threads <= 1024", "[parameters][simulation]") {
     SimulationOptions o; o.threads = 0;
     refused<parameter_error>([&] { make_chute_simulation(small_chute(), paper_materials(), o); },
                              {"threads = 0", "[1, 1024]"});
 }
-TEST_CASE("simulation: max_overlap_fraction in (0, 1]", "[parameters][simulation]") {
+TEST_CASE("simulation: 0 < max_overlap_fraction <= 1", "[parameters][simulation]") {
     SimulationOptions o; o.max_overlap_fraction = 0;
     refused<parameter_error>([&] { make_chute_simulation(small_chute(), paper_materials(), o); },
                              {"max_overlap_fraction = 0", "(0, 1]"});
 }
-TEST_CASE("simulation: kinetic_energy_growth in (1, inf)", "[parameters][simulation]") {
+TEST_CASE("simulation: 1 < kinetic_energy_growth", "[parameters][simulation]") {
     SimulationOptions o; o.kinetic_energy_growth = 1;
     refused<parameter_error>([&] { make_chute_simulation(small_chute(), paper_materials(), o); },
                              {"kinetic_energy_growth = 1", "(1, inf)"});
@@ -331,7 +334,7 @@ TEST_CASE("simulation: particle species within the material table", "[parameters
         [&] { ChuteSimulation(p, ChuteBoundary(6, 6, 35), paper_materials()); },
         {"species = 2", "[0, 1] of the material table"});
 }
-TEST_CASE("neighbours: Verlet skin in (0, inf)", "[parameters][neighbours]") {
+TEST_CASE("neighbours: Verlet 0 < skin", "[parameters][neighbours]") {
     refused<parameter_error>([] { VerletList(0.0); }, {"skin = 0", "(0, inf)"});
 }
 TEST_CASE("neighbours: periodic length >= 2 (2 r_max + skin)", "[parameters][neighbours]") {
@@ -340,10 +343,68 @@ TEST_CASE("neighbours: periodic length >= 2 (2 r_max + skin)", "[parameters][nei
     refused<parameter_error>([&] { make_chute_simulation(c); },
                              {"periodic length along axis 0 = 2", "allowed range [2 (2 r_max + skin) = 2.", ", inf)"});
 }
-TEST_CASE("state check: overlap_tolerance in [0, 1]", "[parameters][state]") {
+TEST_CASE("neighbours: AllPairs 0 <= skin", "[parameters][neighbours]") {
+    refused<parameter_error>([] { AllPairs(-0.1); }, {"skin = -0.1", "[0, inf)"});
+}
+TEST_CASE("state check: 0 <= overlap_tolerance <= 1", "[parameters][state]") {
     const auto p = make_chute_particles(small_chute());
     refused<parameter_error>([&] { validate_state_geometry(p, ChuteBoundary(6, 6, 35), 1.5); },
                              {"overlap_tolerance = 1.5", "[0, 1]"});
+}
+
+// =======================================================================================
+// Run driver (RunPlan), steady-state detector, regime criteria: parameter_error
+// =======================================================================================
+
+TEST_CASE("run plan: 0 <= max_transient", "[parameters][run]") {
+    RunPlan p; p.max_transient = -1;
+    refused<parameter_error>([&] { p.validate(); }, {"max_transient = -1", "[0, inf)"});
+}
+TEST_CASE("run plan: 0 < average_time", "[parameters][run]") {
+    RunPlan p; p.average_time = 0;
+    refused<parameter_error>([&] { p.validate(); }, {"average_time = 0", "(0, inf)"});
+}
+TEST_CASE("run plan: sample_every and 0 < cg_every", "[parameters][run]") {
+    RunPlan p; p.sample_every = -0.1;
+    refused<parameter_error>([&] { p.validate(); }, {"sample_every = -0.1", "(0, inf)"});
+    RunPlan q; q.cg_every = 0;
+    refused<parameter_error>([&] { q.validate(); }, {"cg_every = 0", "(0, inf)"});
+}
+TEST_CASE("run plan: 0 <= checkpoint_every", "[parameters][run]") {
+    RunPlan p; p.checkpoint_every = -5;
+    refused<parameter_error>([&] { p.validate(); }, {"checkpoint_every = -5", "[0, inf)"});
+}
+TEST_CASE("run plan: 1 <= snapshots_per_block", "[parameters][run]") {
+    RunPlan p; p.snapshots_per_block = 0;
+    refused<parameter_error>([&] { p.validate(); }, {"snapshots_per_block = 0", "[1, inf)"});
+}
+TEST_CASE("steady state: 0 < window", "[parameters][run]") {
+    SteadyStateOptions o; o.window = 0;
+    refused<parameter_error>([&] { o.validate(); }, {"steady window = 0", "(0, inf)"});
+}
+TEST_CASE("steady state: 0 < tolerance < 1", "[parameters][run]") {
+    SteadyStateOptions o; o.tolerance = 1;
+    refused<parameter_error>([&] { o.validate(); }, {"steady tolerance = 1", "(0, 1)"});
+}
+TEST_CASE("steady state: 1 <= consecutive <= 1000", "[parameters][run]") {
+    SteadyStateOptions o; o.consecutive = 0;
+    refused<parameter_error>([&] { o.validate(); }, {"steady consecutive = 0", "[1, 1000]"});
+}
+TEST_CASE("regime: 0 < band <= 1", "[parameters][regime]") {
+    RegimeCriteria k; k.band = 0;
+    refused<parameter_error>([&] { k.validate(); }, {"regime band = 0", "(0, 1]"});
+}
+TEST_CASE("regime: 0 < support_dilution < 1", "[parameters][regime]") {
+    RegimeCriteria k; k.support_dilution = 1;
+    refused<parameter_error>([&] { k.validate(); }, {"regime support_dilution = 1", "(0, 1)"});
+}
+TEST_CASE("regime: 0 < roll_ratio", "[parameters][regime]") {
+    RegimeCriteria k; k.roll_ratio = -0.02;
+    refused<parameter_error>([&] { k.validate(); }, {"regime roll_ratio = -0.02", "(0, inf)"});
+}
+TEST_CASE("regime: 0 <= arrested_velocity", "[parameters][regime]") {
+    RegimeCriteria k; k.arrested_velocity = -1;
+    refused<parameter_error>([&] { k.validate(); }, {"regime arrested_velocity = -1", "[0, inf)"});
 }
 
 // =======================================================================================
@@ -407,32 +468,32 @@ TEST_CASE("coarse graining: steady-state tolerance finite, > 0", "[parameters][c
 // the allowed range RANGE"
 // =======================================================================================
 
-TEST_CASE("kinetic theory: c in (0, c_M)", "[parameters][kt]") {
+TEST_CASE("kinetic theory: 0 < c < c_M", "[parameters][kt]") {
     refused<std::invalid_argument>([] { (void)kt::radial_distribution(0.75); },
                                    {"radial_distribution: c = 0.75", "allowed range (0, c_M) = (0, 0.697156"});
 }
-TEST_CASE("kinetic theory: c_M in (0.49, 1)", "[parameters][kt]") {
+TEST_CASE("kinetic theory: 0.49 < c_M < 1", "[parameters][kt]") {
     refused<std::invalid_argument>([] { (void)kt::radial_distribution(0.3, 0.4); },
                                    {"c_M = 0.4", "allowed range (0.49, 1)"});
 }
-TEST_CASE("kinetic theory: radii in (0, inf)", "[parameters][kt]") {
+TEST_CASE("kinetic theory: 0 < radii", "[parameters][kt]") {
     refused<std::invalid_argument>([] { (void)kt::delta_r(-1, 0.5); }, {"delta_r: r_S = -1", "(0, inf)"});
 }
-TEST_CASE("kinetic theory: volume fraction of number_density in (0, 1)", "[parameters][kt]") {
+TEST_CASE("kinetic theory: volume fraction of 0 < number_density < 1", "[parameters][kt]") {
     refused<std::invalid_argument>([] { (void)kt::number_density(1.2, 0.5); }, {"c = 1.2", "allowed range (0, 1)"});
 }
-TEST_CASE("kinetic theory: temperature in (0, inf)", "[parameters][kt]") {
+TEST_CASE("kinetic theory: 0 < temperature", "[parameters][kt]") {
     refused<std::invalid_argument>([] { (void)kt::dimensionless_temperature(-1.0, 1.0); },
                                    {"dimensionless_temperature: T = -1", "(0, inf)"});
 }
-TEST_CASE("kinetic theory: w0 in (0, inf)", "[parameters][kt]") {
+TEST_CASE("kinetic theory: 0 < w0", "[parameters][kt]") {
     refused<std::invalid_argument>([] { (void)kt::segregation_index(1.0, 0.0, 2.0); }, {"w0 = 0", "(0, inf)"});
 }
-TEST_CASE("kinetic theory: theory region threshold in [0, 1]", "[parameters][kt]") {
+TEST_CASE("kinetic theory: theory region 0 <= threshold <= 1", "[parameters][kt]") {
     const kt::Field c = kt::Field::Constant(2, 2, 0.5);
     refused<std::invalid_argument>([&] { (void)kt::theory_region(c, 1.5); }, {"threshold = 1.5", "[0, 1]"});
 }
-TEST_CASE("kinetic theory: cos_theta in (0, 1] for different materials", "[parameters][kt]") {
+TEST_CASE("kinetic theory: 0 < cos_theta <= 1 for different materials", "[parameters][kt]") {
     kt::Grid g;
     g.y = {0, 1};
     g.z = {0, 1};
@@ -444,7 +505,7 @@ TEST_CASE("kinetic theory: cos_theta in (0, 1] for different materials", "[param
     refused<std::invalid_argument>([&] { (void)kt::predict_segregation(g, one, c, one, X, m); },
                                    {"cos_theta = 0", "allowed range (0, 1"});
 }
-TEST_CASE("kinetic theory: inclination theta in [-pi/2, pi/2]", "[parameters][kt]") {
+TEST_CASE("kinetic theory: inclination -pi/2 <= theta <= pi/2", "[parameters][kt]") {
     kt::Grid g;
     g.y = {0, 1};
     g.z = {0, 1};
@@ -459,37 +520,37 @@ TEST_CASE("kinetic theory: inclination theta in [-pi/2, pi/2]", "[parameters][kt
 // no output folder
 // =======================================================================================
 
-TEST_CASE("granular-chute: --angle in [0, 90)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 <= --angle < 90", "[parameters][cli][chute]") {
     chute_refused("chute_angle", "--angle 95", {"granular-chute: error: angle = 95", "[0, 90)"});
 }
-TEST_CASE("granular-chute: --phi-s in [0, 1]", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 <= --phi-s <= 1", "[parameters][cli][chute]") {
     chute_refused("chute_phi_s", "--phi-s 1.5", {"small_fraction = 1.5", "[0, 1]"});
 }
-TEST_CASE("granular-chute: --hold-up in (0, inf)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 < --hold-up", "[parameters][cli][chute]") {
     chute_refused("chute_hold_up", "--hold-up 0", {"hold_up = 0", "(0, inf)"});
 }
-TEST_CASE("granular-chute: --polydispersity in [0, 0.5)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 <= --polydispersity < 0.5", "[parameters][cli][chute]") {
     chute_refused("chute_poly", "--polydispersity 0.7", {"polydispersity = 0.7", "[0, 0.5)"});
 }
-TEST_CASE("granular-chute: --mu-gg in [0, inf)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 <= --mu-gg", "[parameters][cli][chute]") {
     chute_refused("chute_mu", "--mu-gg -0.1", {"grain-grain material.friction = -0.1", "[0, inf)"});
 }
-TEST_CASE("granular-chute: --dt in (0, t_c/50]", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 < --dt <= t_c/50", "[parameters][cli][chute]") {
     chute_refused("chute_dt", "--dt 0.01", {"time_step = 0.01", "(0, t_c/50 = "});
 }
-TEST_CASE("granular-chute: --skin in (0, inf)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 < --skin", "[parameters][cli][chute]") {
     chute_refused("chute_skin", "--skin 0", {"skin = 0", "(0, inf)"});
 }
-TEST_CASE("granular-chute: --time in (0, inf)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 < --time", "[parameters][cli][chute]") {
     chute_refused("chute_time", "--time 0", {"time = 0", "(0, inf)"});
 }
-TEST_CASE("granular-chute: --sample-every in (0, inf)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 < --sample-every", "[parameters][cli][chute]") {
     chute_refused("chute_sample", "--sample-every -1", {"sample-every = -1", "(0, inf)"});
 }
-TEST_CASE("granular-chute: --cg-every in (0, inf)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 < --cg-every", "[parameters][cli][chute]") {
     chute_refused("chute_cg_every", "--cg-every 0", {"cg-every = 0", "(0, inf)"});
 }
-TEST_CASE("granular-chute: --cg-start in [0, time)", "[parameters][cli][chute]") {
+TEST_CASE("granular-chute: 0 <= --cg-start < time", "[parameters][cli][chute]") {
     chute_refused("chute_cg_start", "--time 20 --cg-start 25", {"cg-start = 25", "[0, 20)"});
     chute_refused("chute_cg_start_neg", "--cg-start -3", {"cg-start = -3", "[0, 20)"});
 }
@@ -542,37 +603,37 @@ TEST_CASE("granular-chute: --state particles overlapping by at most the toleranc
 // segregation_theory: exit status 1, message on stderr, no output folder
 // =======================================================================================
 
-TEST_CASE("segregation_theory: --r-small in (0, inf)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --r-small", "[parameters][cli][kt]") {
     kt_refused("kt_r_small", "--r-small -1", {"--r-small = -1", "(0, inf)"});
 }
-TEST_CASE("segregation_theory: --r-large in (0, inf)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --r-large", "[parameters][cli][kt]") {
     kt_refused("kt_r_large", "--r-large 0", {"--r-large = 0", "(0, inf)"});
 }
-TEST_CASE("segregation_theory: --density in (0, inf)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --density", "[parameters][cli][kt]") {
     kt_refused("kt_density", "--density -2", {"--density = -2", "(0, inf)"});
 }
-TEST_CASE("segregation_theory: --density-large in (0, inf)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --density-large", "[parameters][cli][kt]") {
     kt_refused("kt_density_large", "--density-large 0", {"--density-large = 0", "(0, inf)"});
 }
-TEST_CASE("segregation_theory: --theta in (-90, 90)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: -90 < --theta < 90", "[parameters][cli][kt]") {
     kt_refused("kt_theta", "--theta 95", {"--theta = 95", "(-90, 90)"});
 }
-TEST_CASE("segregation_theory: --g-cos-theta in (0, 1]", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --g-cos-theta <= 1", "[parameters][cli][kt]") {
     kt_refused("kt_gcos", "--g-cos-theta 1.5", {"--g-cos-theta = 1.5", "allowed range (0, 1"});
 }
-TEST_CASE("segregation_theory: --c-M in (0.49, 1)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0.49 < --c-M < 1", "[parameters][cli][kt]") {
     kt_refused("kt_c_M", "--c-M 0.3", {"c_M = 0.3", "(0.49, 1)"});
 }
-TEST_CASE("segregation_theory: --c-uniform in (0, c_M)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --c-uniform < c_M", "[parameters][cli][kt]") {
     kt_refused("kt_c_uniform", "--c-uniform 0.8", {"c = 0.8", "(0, c_M) = (0, 0.697156"});
 }
-TEST_CASE("segregation_theory: --threshold in [0, 1]", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 <= --threshold <= 1", "[parameters][cli][kt]") {
     kt_refused("kt_threshold", "--threshold 2", {"threshold = 2", "[0, 1]"});
 }
-TEST_CASE("segregation_theory: --w0 in (0, inf)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --w0", "[parameters][cli][kt]") {
     kt_refused("kt_w0", "--w0 -1", {"w0 = -1", "(0, inf)"});
 }
-TEST_CASE("segregation_theory: --temperature-factor in (0, inf)", "[parameters][cli][kt]") {
+TEST_CASE("segregation_theory: 0 < --temperature-factor", "[parameters][cli][kt]") {
     kt_refused("kt_tfactor", "--temperature-factor 0", {"--temperature-factor = 0", "(0, inf)"});
 }
 TEST_CASE("segregation_theory: --coefficients paper or exact", "[parameters][cli][kt]") {
