@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <numbers>
 
 #include <granular/chute.hpp>
@@ -104,6 +105,10 @@ TEST_CASE("nonsense parameters are refused with name, value and range", "[valida
     CHECK_THROWS_WITH(p.add(1, 0.5, 0.0, {}), Catch::Contains("mass = 0"));
     CHECK_THROWS_WITH(ChuteBoundary(20, 40, 95), Catch::Contains("angle = 95") && Catch::Contains("[0, 90)"));
     CHECK_THROWS_WITH(VerletList(-0.1), Catch::Contains("skin = -0.1"));
+    CHECK_THROWS_WITH(VerletList(50), Catch::Contains("skin = 50") && Catch::Contains("(0, 5]"));
+    CHECK_THROWS_WITH(FloorBoundary({0, 0, std::nan("")}), Catch::Contains("gravity z = nan"));
+    CHECK_THROWS_WITH(PeriodicBox({5, 5, 5}, {std::numeric_limits<double>::infinity(), 0, 0}),
+                      Catch::Contains("gravity x = inf"));
 
     // time step too large for the stiffest contact: the message reports t_c
     auto small = ChuteParameters::monodisperse();
@@ -114,6 +119,10 @@ TEST_CASE("nonsense parameters are refused with name, value and range", "[valida
                       Catch::Contains("time_step = 0.0002") && Catch::Contains("t_c = 0.00") &&
                           Catch::Contains("allowed range"));
     CHECK_NOTHROW(make_chute_simulation(small, paper_materials(), SimulationOptions{2e-5}));
+    SimulationOptions unsafe;
+    unsafe.time_step_safety = 0.0;
+    CHECK_THROWS_WITH(make_chute_simulation(small, paper_materials(), unsafe),
+                      Catch::Contains("time_step_safety = 0") && Catch::Contains("[1, inf)"));
 }
 
 TEST_CASE("state files: read the shared LAMMPS state, round trip, reject malformed lines", "[io]") {

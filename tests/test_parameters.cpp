@@ -335,7 +335,7 @@ TEST_CASE("simulation: particle species within the material table", "[parameters
         {"species = 2", "[0, 1] of the material table"});
 }
 TEST_CASE("neighbours: Verlet 0 < skin", "[parameters][neighbours]") {
-    refused<parameter_error>([] { VerletList(0.0); }, {"skin = 0", "(0, inf)"});
+    refused<parameter_error>([] { VerletList(0.0); }, {"skin = 0", "(0, 5]"});
 }
 TEST_CASE("neighbours: periodic length >= 2 (2 r_max + skin)", "[parameters][neighbours]") {
     ChuteParameters c = small_chute();
@@ -539,7 +539,7 @@ TEST_CASE("granular-chute: 0 < --dt <= t_c/50", "[parameters][cli][chute]") {
     chute_refused("chute_dt", "--dt 0.01", {"time_step = 0.01", "(0, t_c/50 = "});
 }
 TEST_CASE("granular-chute: 0 < --skin", "[parameters][cli][chute]") {
-    chute_refused("chute_skin", "--skin 0", {"skin = 0", "(0, inf)"});
+    chute_refused("chute_skin", "--skin 0", {"skin = 0", "(0, 5]"});
 }
 TEST_CASE("granular-chute: 0 < --time", "[parameters][cli][chute]") {
     chute_refused("chute_time", "--time 0", {"time = 0", "(0, inf)"});

@@ -67,6 +67,8 @@ public:
                 p_.species_count() - 1, materials.species_count() - 1));
         require_range("check_every", options_.check_every, 0, bound::closed, 1e9, bound::closed);
         require_range("threads", options_.threads, 1, bound::closed, 1024, bound::closed);
+        require_range("time_step_safety", options_.time_step_safety, 1.0, bound::closed,
+                      std::numeric_limits<double>::infinity(), bound::open);
         require_range("max_overlap_fraction", options_.max_overlap_fraction, 0.0, bound::open, 1.0, bound::closed);
         require_range("kinetic_energy_growth", options_.kinetic_energy_growth, 1.0, bound::open,
                       std::numeric_limits<double>::infinity(), bound::open);

@@ -55,6 +55,9 @@ private:
 class PeriodicBox {
 public:
     PeriodicBox(Vec3 lengths, Vec3 gravity = {}) : l_(lengths), g_(gravity) {
+        require_finite("gravity x", gravity.x);
+        require_finite("gravity y", gravity.y);
+        require_finite("gravity z", gravity.z);
         require_positive("box length x", lengths.x);
         require_positive("box length y", lengths.y);
         require_positive("box length z", lengths.z);
@@ -75,7 +78,11 @@ private:
 /// Open space with a flat floor at z = 0 and gravity; for single-particle tests.
 class FloorBoundary {
 public:
-    explicit FloorBoundary(Vec3 gravity) : g_(gravity) {}
+    explicit FloorBoundary(Vec3 gravity) : g_(gravity) {
+        require_finite("gravity x", gravity.x);
+        require_finite("gravity y", gravity.y);
+        require_finite("gravity z", gravity.z);
+    }
     [[nodiscard]] Domain domain() const noexcept { return Domain{{0, 0, 0}, {0, 0, 0}, {false, false, false}}; }
     [[nodiscard]] Vec3 gravity() const noexcept { return g_; }
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return {&floor_, 1}; }

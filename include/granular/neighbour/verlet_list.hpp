@@ -13,7 +13,10 @@ namespace granular {
 class VerletList {
 public:
     /// skin [D]; LAMMPS' granular default is 0.1 D
-    explicit VerletList(double skin = 0.1) : skin_(skin) { require_positive("skin", skin); }
+    /// skin in (0, 5] D: beyond a few diameters the list grows like the cube of the skin
+    explicit VerletList(double skin = 0.1) : skin_(skin) {
+        require_range("skin", skin, 0.0, bound::open, 5.0, bound::closed);
+    }
 
     bool update(const ParticleData& p, const Domain& d, PairList& list) {
         if (!stale_ && p.size() == x0_.size() && !moved_beyond_half_skin(p, d)) return false;
