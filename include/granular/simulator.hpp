@@ -142,6 +142,7 @@ public:
         compute_forces();
         if (overlap_excess_ > 0.0) report_overlap();
         if (wall_overlap_excess_ > 0.0) report_wall_overlap();
+        previous_kinetic_energy_ = kinetic_energy();  // the edited state is the new baseline
     }
 
     /// Restore a saved state exactly, for restarts: particles including the forces and torques
