@@ -10,6 +10,8 @@
 #include <granular/chute.hpp>
 #include <granular/random.hpp>
 
+#include "support/settling_bed.hpp"
+
 using namespace granular;
 
 namespace {
@@ -50,25 +52,9 @@ std::size_t duplicates(const PairList& l) {
     return l.size() - s.size();
 }
 
-// A bed that settles quickly: no initial velocity, touching lattice, grain restitution 0.5.
-ChuteParameters settling_bed(double length, double width, double hold_up) {
-    ChuteParameters c = ChuteParameters::monodisperse();
-    c.length = length;
-    c.width = width;
-    c.hold_up = hold_up;
-    c.angle = 10;
-    c.initial_velocity = 0;
-    c.drop_height = 0;
-    c.lattice_gap = 0;
-    c.lattice_jitter = 0;
-    return c;
-}
-MaterialTable settling_materials() {
-    auto gg = paper_grain_grain();
-    gg.normal_restitution = 0.5;
-    return MaterialTable(2, gg, paper_grain_wall());
-}
-constexpr double settling_dt = 8e-5;
+using testing::settling_bed;
+using testing::settling_materials;
+using testing::settling_dt;
 
 } // namespace
 

@@ -7,6 +7,8 @@
 #include <granular/chute.hpp>
 #include <granular/random.hpp>
 
+#include "support/settling_bed.hpp"
+
 using namespace granular;
 
 namespace {
@@ -157,19 +159,9 @@ TEST_CASE("same inputs give the same trajectory", "[determinism]") {
 
 TEST_CASE("trajectory does not depend on the thread count", "[determinism][threads]") {
     // a bed settling on a 10 deg incline: many sustained contacts
-    ChuteParameters c = ChuteParameters::monodisperse();
-    c.length = 6;
-    c.width = 8;
-    c.hold_up = 2;
-    c.angle = 10;
-    c.drop_height = 0;
-    c.lattice_gap = 0;
-    c.lattice_jitter = 0;
-    c.initial_velocity = 0;
-    auto gg = paper_grain_grain();
-    gg.normal_restitution = 0.5;
-    const MaterialTable m(2, gg, paper_grain_wall());
-    SimulationOptions one{8e-5, 1, 50.0, 1}, two{8e-5, 1, 50.0, 2};
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    const MaterialTable m = testing::settling_materials();
+    SimulationOptions one{testing::settling_dt, 1, 50.0, 1}, two{testing::settling_dt, 1, 50.0, 2};
     auto a = make_chute_simulation(c, m, one);
     auto b = make_chute_simulation(c, m, two);
     a.run(15000);
@@ -217,19 +209,9 @@ TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[ch
 
 TEST_CASE("restore continues bit-identically to an uninterrupted run", "[restart]") {
     // a bed settling on a 10 deg incline, so that many contacts (and springs) are active
-    ChuteParameters c = ChuteParameters::monodisperse();
-    c.length = 6;
-    c.width = 6;
-    c.hold_up = 2;
-    c.angle = 10;
-    c.drop_height = 0;
-    c.lattice_gap = 0;
-    c.lattice_jitter = 0;
-    c.initial_velocity = 0;
-    auto gg = paper_grain_grain();
-    gg.normal_restitution = 0.5;
-    const MaterialTable m(2, gg, paper_grain_wall());
-    const SimulationOptions o{8e-5};
+    const ChuteParameters c = testing::settling_bed(6, 6, 2);
+    const MaterialTable m = testing::settling_materials();
+    const SimulationOptions o{testing::settling_dt};
     auto a = make_chute_simulation(c, m, o);
     a.run(12000);
     // snapshot, as a checkpoint would save it
