@@ -42,7 +42,7 @@ void BM_YZ_moments(benchmark::State& state) {
   const CoarseGrainer<YZ, K> cg(Domain::chute(20, 40, 20), {default_cutoff(0.375, 0.75), 0.25, renormalise});
   for (auto _ : state) {
     RawMoments raw = cg.moments(snap.spans());
-    benchmark::DoNotOptimize(raw.species[0].data());
+    benchmark::DoNotOptimize(raw.data.data());
   }
   state.counters["grid_points"] = static_cast<double>(cg.grid().size());
   state.SetItemsProcessed(state.iterations() * state.range(0));

@@ -1,6 +1,7 @@
 #pragma once
 // granular/coarse_graining.hpp — coarse graining of particle data into continuum fields
-// (Weinhart et al. 2012 with the Lucy kernel; MercuryCG-style policies), for the chute
+// (Weinhart et al. 2012 with the Lucy kernel; MercuryCG-style policies CoarseGrainer<Coordinates,
+// Kernel, Fields>, the fields policy defaulting to the full per-species set), for the chute
 // cross-sections of the paper: packing fraction, species concentrations, velocities, kinetic
 // stress and the granular temperatures T_S, T_L, T = (n_S T_S + n_L T_L)/n, X, c_L/c, mass flux,
 // time averaged with block standard errors; CSV and VTK output.
@@ -12,6 +13,7 @@
 //   TimeAverage avg(cg, /*snapshots_per_block=*/20);
 //   avg.add(cg.moments(particles));            // for every snapshot
 //   write_csv(avg.result(), "fields.csv");
+//   CoarseGrainer<YZ, Lucy, DensityFields> cheap(...);  // n, c, rho only; BasicTimeAverage avg2(cheap);
 
 #include "granular/cg/validation.hpp"
 #include "granular/cg/kernel.hpp"

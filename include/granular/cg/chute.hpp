@@ -4,6 +4,8 @@
 //     obtained as ψ(y, z) = ∫_0^z ρ V_y(y, z') dz' (trapezoid; ψ = 0 on the impermeable floor).
 //     Iso-lines of ψ are streamlines of (ρV_y, ρV_z); for a steady x-averaged flow that flux is
 //     divergence free.  Units M L^-1 T^-1.
+//   The stream function needs fields ρ and V_y (BinaryMixtureFields, MomentumFields, or any policy
+//   whose Values have members rho and Vy); the mass flow rate per species needs BinaryMixtureFields.
 //   * vertical profile of every field at a given y (linear interpolation between grid columns;
 //     the paper uses y = 10 D);
 //   * mass flow rate per species through the section, Q_I = ∫∫ ρ_I V_{I,x} dy dz (trapezoid) [M T^-1],
@@ -12,6 +14,7 @@
 #include <Eigen/Dense>
 
 #include <cmath>
+#include <concepts>
 #include <cstddef>
 #include <limits>
 #include <stdexcept>
@@ -40,8 +43,16 @@ inline std::vector<double> trapezoid_weights(const Grid& g, int d) {
 }
 }  // namespace detail
 
+/// Field values with a mass density `rho` and a transverse velocity `Vy` (enough for ψ).
+template <class V>
+concept HasTransverseMassFlux = requires(const V& v) {
+  { v.rho } -> std::convertible_to<const Eigen::ArrayXd&>;
+  { v.Vy } -> std::convertible_to<const Eigen::ArrayXd&>;
+};
+
 /// Stream function ψ [M L^-1 T^-1] of the transverse mass flux (ρV_y, ρV_z) on a YZ grid.
-[[nodiscard]] inline Eigen::ArrayXd stream_function(const Grid& grid, const Fields& f) {
+template <HasTransverseMassFlux V>
+[[nodiscard]] Eigen::ArrayXd stream_function(const Grid& grid, const V& f) {
   detail::require_yz(grid, "stream_function");
   const std::size_t ny = grid.count[0], nz = grid.count[1];
   const double hz = grid.spacing[1];
@@ -57,21 +68,25 @@ inline std::vector<double> trapezoid_weights(const Grid& g, int d) {
   return psi;
 }
 
-/// Every field (and its standard error) along z at one y.
-struct VerticalProfile {
+/// Every field of policy F (and its standard error) along z at one y.
+template <CoarseGrainingFields F>
+struct BasicVerticalProfile {
   double y = 0.0;
   std::vector<double> z;
-  Fields mean, se;  ///< arrays of length z.size()
+  typename F::Values mean, se;  ///< arrays of length z.size()
   /// Column by field name (throws std::invalid_argument for an unknown name).
   [[nodiscard]] const Eigen::ArrayXd& column(std::string_view name, bool standard_error = false) const {
-    for (const auto& info : field_table)
-      if (info.name == name) return (standard_error ? se : mean).*(info.member);
-    throw_invalid_argument("field name", name, "one of the names in granular::cg::field_table");
+    if (const auto* info = find_field<F>(name)) return (standard_error ? se : mean).*(info->member);
+    throw_invalid_argument("field name", name, "one of the names in the table of the fields policy " + std::string(F::name));
   }
 };
 
+/// Vertical profile of the default policy's fields.
+using VerticalProfile = BasicVerticalProfile<BinaryMixtureFields>;
+
 /// Vertical profile at transverse position y ∈ [0, W] (linear interpolation in y).
-[[nodiscard]] inline VerticalProfile vertical_profile(const CoarseGrainedFields& fields, double y) {
+template <CoarseGrainingFields F>
+[[nodiscard]] BasicVerticalProfile<F> vertical_profile(const BasicCoarseGrainedFields<F>& fields, double y) {
   const Grid& g = fields.grid;
   detail::require_yz(g, "vertical_profile");
   const std::size_t ny = g.count[0], nz = g.count[1];
@@ -81,12 +96,12 @@ struct VerticalProfile {
   std::size_t j = static_cast<std::size_t>(std::floor(y / g.spacing[0]));
   if (j >= ny - 1) j = ny > 1 ? ny - 2 : 0;
   const double t = ny > 1 ? (y - g.coordinate(0, j)) / g.spacing[0] : 0.0;
-  VerticalProfile p;
+  BasicVerticalProfile<F> p;
   p.y = y;
-  p.mean = make_fields(nz);
-  p.se = make_fields(nz);
+  p.mean = make_values<F>(nz);
+  p.se = make_values<F>(nz);
   for (std::size_t k = 0; k < nz; ++k) p.z.push_back(g.coordinate(1, k));
-  for (const auto& info : field_table)
+  for (const auto& info : F::table)
     for (int which = 0; which < 2; ++which) {
       const Eigen::ArrayXd& src = (which == 0 ? fields.mean : fields.se).*(info.member);
       Eigen::ArrayXd& dst = (which == 0 ? p.mean : p.se).*(info.member);

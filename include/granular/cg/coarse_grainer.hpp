@@ -1,6 +1,12 @@
 #pragma once
 // granular/cg/coarse_grainer.hpp — the coarse-graining engine: particles → raw moments on a grid
-// (or at arbitrary points) for a coordinates policy C and a kernel policy K.
+// (or at arbitrary points) for a coordinates policy C, a kernel policy K and a fields policy F
+// (CoarseGrainer<C, K, F>, MercuryCG's CG<Coordinates, Kernel, Fields>; F defaults to the full
+// per-species set BinaryMixtureFields).
+//
+// The grid loop: every particle p gets its weight factor w_p and its charge q_p = F::charge(p, w_p)
+// once; then F::deposit(q_p, φ, slots) adds its share at each grid point within the cutoff (a
+// static call, inlined: no virtual call and no allocation inside the loop).
 //
 // Weight of particle p at sample point r (resolved dimension d, averaged lengths ℓ_k):
 //     w_p(r) = A_d(c) f(|r − r_p|_resolved / c) / Π_k ℓ_k  [× 1/M_in,p with renormalise_at_walls]
@@ -18,6 +24,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "granular/cg/coordinates.hpp"
@@ -48,6 +55,7 @@ struct CoarseGrainingMetadata {
   std::string kernel;
   CoarseGrainingParameters parameters;
   Domain domain;
+  std::string fields = std::string(BinaryMixtureFields::name);  ///< name of the fields policy
 };
 
 namespace detail {
@@ -67,17 +75,21 @@ inline void clip_ray(double pos, double u, const AxisExtent& ax, double& t0, dou
 }
 }  // namespace detail
 
-template <CoarseGrainingCoordinates C, CoarseGrainingKernel K>
+template <CoarseGrainingCoordinates C, CoarseGrainingKernel K, CoarseGrainingFields F = BinaryMixtureFields>
 class CoarseGrainer {
  public:
   static constexpr int dimension = C::dimension;
   using Coordinates = C;
   using Kernel = K;
+  using FieldsPolicy = F;
+  using Moments = BasicRawMoments<F>;
+  using Values = typename F::Values;
   using Point = std::array<double, static_cast<std::size_t>(C::dimension)>;
 
   /// Throws std::invalid_argument for a non-positive cutoff, grid spacing or domain extent.
-  CoarseGrainer(const Domain& domain, const CoarseGrainingParameters& parameters)
-      : domain_(domain), params_(parameters) {
+  /// `fields` is the fields policy object (only needed for policies that carry data).
+  CoarseGrainer(const Domain& domain, const CoarseGrainingParameters& parameters, F fields = F{})
+      : domain_(domain), params_(parameters), fields_(std::move(fields)) {
     require_positive("cutoff", parameters.cutoff);
     require_positive("grid_spacing", parameters.grid_spacing);
     domain_.validate();
@@ -92,8 +104,9 @@ class CoarseGrainer {
   [[nodiscard]] const Grid& grid() const noexcept { return grid_; }
   [[nodiscard]] const Domain& domain() const noexcept { return domain_; }
   [[nodiscard]] const CoarseGrainingParameters& parameters() const noexcept { return params_; }
+  [[nodiscard]] const F& fields_policy() const noexcept { return fields_; }
   [[nodiscard]] CoarseGrainingMetadata metadata() const {
-    return {std::string(C::name), std::string(K::name), params_, domain_};
+    return {std::string(C::name), std::string(K::name), params_, domain_, std::string(F::name)};
   }
 
   /// Kernel weight [L^-d] at resolved distance² r2 (without the averaged lengths).
@@ -157,18 +170,18 @@ class CoarseGrainer {
   }
 
   /// Raw moments of one snapshot on the grid.  Validates the particle spans.
-  [[nodiscard]] RawMoments moments(const ParticleSpans& particles) const {
-    RawMoments raw;
+  [[nodiscard]] Moments moments(const ParticleSpans& particles) const {
+    Moments raw;
     moments(particles, raw);
     return raw;
   }
 
   /// Same, into `raw` (its storage is reused: no allocation when called repeatedly).
-  void moments(const ParticleSpans& particles, RawMoments& raw) const {
+  void moments(const ParticleSpans& particles, Moments& raw) const {
     particles.validate();
     raw.points = grid_.size();
-    raw.reference_velocity = mean_velocity(particles);
-    for (auto& sp : raw.species) sp.assign(grid_.size() * moments_per_point, 0.0);
+    raw.reference_velocity = reference_velocity(particles);
+    raw.data.assign(grid_.size() * F::slots, 0.0);
     const double c = params_.cutoff, c2 = c * c, inv_c = 1.0 / c;
     std::array<std::vector<std::size_t>, 3> idx;
     std::array<std::vector<double>, 3> d2;
@@ -177,8 +190,8 @@ class CoarseGrainer {
     // consecutive particles update the same grid rows while they are still in cache
     const std::vector<std::size_t> order = spatial_order(particles);
     for (const std::size_t p : order) {
-      std::array<double, moments_per_point> q{};
-      if (!particle_weights(particles, p, raw.reference_velocity, q)) continue;
+      double wp = 0.0;
+      if (!particle_weight(particles, p, wp)) continue;
       const std::array<double, 3> pos{particles.x[p], particles.y[p], particles.z[p]};
       bool empty = false;
       for (int d = 0; d < C::dimension; ++d) {
@@ -187,9 +200,8 @@ class CoarseGrainer {
         if (idx[ud].empty()) empty = true;
       }
       if (empty) continue;
-      double* base = raw.species[static_cast<std::size_t>(particles.species[p])].data();
-      const double q0 = q[0], q1 = q[1], q2 = q[2], q3 = q[3], q4 = q[4], q5 = q[5];  // locals: no aliasing
-      const double q6 = q[6], q7 = q[7], q8 = q[8], q9 = q[9], q10 = q[10], q11 = q[11];
+      const typename F::Charge q = fields_.charge(particle_ref(particles, p, raw.reference_velocity), wp);
+      double* base = raw.data.data();
       const std::size_t last = static_cast<std::size_t>(C::dimension - 1);
       const auto& zi = idx[last];
       const auto& zd = d2[last];
@@ -204,11 +216,7 @@ class CoarseGrainer {
         for (std::size_t b = b0; b < b1; ++b) phi_run[b] = norm_ * K::profile(std::sqrt(r2_rest + zd[b]) * inv_c);
         const bool contiguous = zi[b1 - 1] - zi[b0] == b1 - 1 - b0;  // no periodic wrap inside the run
         for (std::size_t b = b0; b < b1; ++b) {
-          double* __restrict out = base + (offset + (contiguous ? zi[b0] + (b - b0) : zi[b])) * moments_per_point;
-          const double w = phi_run[b];
-          out[0] += w * q0; out[1] += w * q1; out[2] += w * q2; out[3] += w * q3;
-          out[4] += w * q4; out[5] += w * q5; out[6] += w * q6; out[7] += w * q7;
-          out[8] += w * q8; out[9] += w * q9; out[10] += w * q10; out[11] += w * q11;
+          F::deposit(q, phi_run[b], base + (offset + (contiguous ? zi[b0] + (b - b0) : zi[b])) * F::slots);
         }
       };
       if (phi_run.size() < zd.size()) phi_run.resize(zd.size());
@@ -230,15 +238,16 @@ class CoarseGrainer {
 
   /// Raw moments at arbitrary points (resolved coordinates, e.g. (y, z) for YZ); brute force over
   /// all particles and periodic images.  Used for exact quadratures and spot checks.
-  [[nodiscard]] RawMoments moments_at(const ParticleSpans& particles, std::span<const Point> points) const {
+  [[nodiscard]] Moments moments_at(const ParticleSpans& particles, std::span<const Point> points) const {
     particles.validate();
-    RawMoments raw(points.size(), mean_velocity(particles));
+    Moments raw(points.size(), reference_velocity(particles));
     const double c = params_.cutoff, c2 = c * c;
     for (std::size_t p = 0; p < particles.size(); ++p) {
-      std::array<double, moments_per_point> q{};
-      if (!particle_weights(particles, p, raw.reference_velocity, q)) continue;
+      double wp = 0.0;
+      if (!particle_weight(particles, p, wp)) continue;
+      const typename F::Charge q = fields_.charge(particle_ref(particles, p, raw.reference_velocity), wp);
       const std::array<double, 3> pos{particles.x[p], particles.y[p], particles.z[p]};
-      double* base = raw.species[static_cast<std::size_t>(particles.species[p])].data();
+      double* base = raw.data.data();
       for (std::size_t g = 0; g < points.size(); ++g) {
         // images: per resolved axis, the displacements within c
         std::array<std::vector<double>, 3> disp;
@@ -257,11 +266,10 @@ class CoarseGrainer {
           if (disp[ud].empty()) empty = true;
         }
         if (empty) continue;
-        double* r = base + g * moments_per_point;
+        double* r = base + g * F::slots;
         auto deposit = [&](double r2) {
           if (r2 >= c2) return;
-          const double phi = kernel(r2);
-          for (std::size_t k = 0; k < moments_per_point; ++k) r[k] += phi * q[k];
+          F::deposit(q, kernel(r2), r);
         };
         if constexpr (C::dimension == 1) {
           for (double a : disp[0]) deposit(a * a);
@@ -278,7 +286,13 @@ class CoarseGrainer {
     return raw;
   }
 
-  /// Mass-weighted mean velocity of the particles (the reference velocity of a snapshot).
+  /// The reference velocity of a snapshot: mean_velocity for policies with shift_reference, else 0.
+  [[nodiscard]] static std::array<double, 3> reference_velocity(const ParticleSpans& particles) noexcept {
+    if constexpr (ShiftsReferenceVelocity<F>) return mean_velocity(particles);
+    else return {0, 0, 0};
+  }
+
+  /// Mass-weighted mean velocity of the particles.
   [[nodiscard]] static std::array<double, 3> mean_velocity(const ParticleSpans& particles) noexcept {
     double m = 0.0;
     std::array<double, 3> p{0, 0, 0};
@@ -308,21 +322,26 @@ class CoarseGrainer {
     return K::template radial_cdf<C::dimension>(t1 / c) - K::template radial_cdf<C::dimension>(t0 / c);
   }
 
-  /// Per-particle moment weights q = w·(1, V_p, m, m u, m u⊗u); false if the particle carries no weight.
-  bool particle_weights(const ParticleSpans& P, std::size_t p, const std::array<double, 3>& vref,
-                        std::array<double, moments_per_point>& q) const {
-    double w = inv_averaged_length_;
+  /// The particle's weight factor w = 1/Πℓ [× 1/M_in with renormalise_at_walls]; false if it carries no weight.
+  bool particle_weight(const ParticleSpans& P, std::size_t p, double& w) const {
+    w = inv_averaged_length_;
     if (params_.renormalise_at_walls) {
       const double inside = kernel_mass_inside({P.x[p], P.y[p], P.z[p]});
       if (inside <= 1e-12) return false;
       w /= inside;
     }
-    const double r = P.radius[p], m = P.mass[p];
-    const double ux = P.vx[p] - vref[0], uy = P.vy[p] - vref[1], uz = P.vz[p] - vref[2];
-    const double wm = w * m;
-    q = {w, w * (4.0 / 3.0) * std::numbers::pi * r * r * r, wm, wm * ux, wm * uy, wm * uz,
-         wm * ux * ux, wm * ux * uy, wm * ux * uz, wm * uy * uy, wm * uy * uz, wm * uz * uz};
     return true;
+  }
+
+  /// Particle p as the fields policy sees it.
+  [[nodiscard]] static ParticleRef particle_ref(const ParticleSpans& P, std::size_t p, const std::array<double, 3>& vref) noexcept {
+    return {p,
+            {P.x[p], P.y[p], P.z[p]},
+            {P.vx[p], P.vy[p], P.vz[p]},
+            {P.vx[p] - vref[0], P.vy[p] - vref[1], P.vz[p] - vref[2]},
+            P.radius[p],
+            P.mass[p],
+            P.species[p]};
   }
 
   /// Particle indices sorted by the cell (size c, resolved coordinates) that contains them.
@@ -435,6 +454,7 @@ class CoarseGrainer {
 
   Domain domain_;
   CoarseGrainingParameters params_;
+  F fields_;
   std::vector<std::array<double, 3>> directions_;
   std::vector<double> loss_table_;
   Grid grid_;
