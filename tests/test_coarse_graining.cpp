@@ -12,6 +12,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 using namespace granular::cg;
@@ -177,40 +178,120 @@ TEST_CASE("Simple cubic lattice: volume fraction pi/6 within 1.6 % away from wal
   }
 }
 
-TEST_CASE("FCC lattice of touching spheres: volume fraction 0.740480", "[cg][lattice]") {
+namespace {
+
+/// The four-site basis of the FCC conventional cell (units of the cubic lattice constant a).
+constexpr double fcc_basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
+
+/// Independent reference (no library code): the 3-D Lucy kernel written out,
+/// 105/(16π c³) (1 + 3s)(1 − s)³, s = r/c < 1.
+double lucy3_reference(double r, double c) {
+  const double s = r / c;
+  return s < 1 ? 105.0 / (16.0 * pi * c * c * c) * (1 + 3 * s) * (1 - s) * (1 - s) * (1 - s) : 0.0;
+}
+
+/// Direct sum over the *infinite* FCC lattice (constant a): calls f(site, φ(|p − site|)) for
+/// every site within c of p.
+template <class F>
+void fcc_lattice_sum(const std::array<double, 3>& p, double a, double c, F&& f) {
+  const int n = static_cast<int>(std::ceil(c / a)) + 2;
+  const int i0 = static_cast<int>(std::floor(p[0] / a)), j0 = static_cast<int>(std::floor(p[1] / a)),
+            k0 = static_cast<int>(std::floor(p[2] / a));
+  for (int i = i0 - n; i <= i0 + n; ++i)
+    for (int j = j0 - n; j <= j0 + n; ++j)
+      for (int k = k0 - n; k <= k0 + n; ++k)
+        for (const auto& b : fcc_basis) {
+          const std::array<double, 3> s{(i + b[0]) * a, (j + b[1]) * a, (k + b[2]) * a};
+          const double r = std::hypot(s[0] - p[0], s[1] - p[1], s[2] - p[2]);
+          if (r < c) f(s, lucy3_reference(r, c));
+        }
+}
+
+/// Volume fraction of an infinite FCC lattice of spheres of diameter D at p (direct lattice sum).
+double fcc_volume_fraction_reference(const std::array<double, 3>& p, double a, double D, double c) {
+  double sum = 0;
+  fcc_lattice_sum(p, a, c, [&](const auto&, double phi) { sum += phi; });
+  return sum * pi * D * D * D / 6;
+}
+
+/// T per unit mass tr σ/(3ρ) at p for v_x = γ z on an infinite FCC lattice of equal masses (direct sum).
+double fcc_shear_temperature_reference(const std::array<double, 3>& p, double a, double c, double gamma) {
+  double w = 0, wv = 0, wvv = 0;
+  fcc_lattice_sum(p, a, c, [&](const std::array<double, 3>& s, double phi) {
+    const double v = gamma * s[2];
+    w += phi;
+    wv += phi * v;
+    wvv += phi * v * v;
+  });
+  const double V = wv / w;
+  return (wvv - 2 * V * wv + V * V * w) / (3 * w);
+}
+
+/// FCC lattice of `nx` × `ny` × `nz` conventional cells of constant a, spheres of diameter D, v_x = γ z.
+Particles fcc_lattice(int nx, int ny, int nz, double a, double D, double gamma = 0) {
+  Particles P;
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nz; ++k)
+        for (const auto& b : fcc_basis) {
+          const double z = (k + b[2]) * a;
+          P.add((i + b[0]) * a, (j + b[1]) * a, z, gamma * z, 0, 0, D / 2, 1, 0);
+        }
+  return P;
+}
+
+/// Named sample points of the FCC cell (units of a): site, octahedral hole, tetrahedral hole,
+/// nearest-neighbour bond midpoint, and a generic point.
+constexpr double fcc_named_points[5][3] = {{0, 0, 0}, {0.5, 0, 0}, {0.25, 0.25, 0.25}, {0.25, 0.25, 0}, {0.137, 0.291, 0.433}};
+
+}  // namespace
+
+TEST_CASE("FCC lattice of touching spheres: volume fraction 0.740480 within 0.2 % at c = 3D", "[cg][lattice]") {
+  // The issue leaves the cutoff of this test open.  An independent direct lattice sum
+  // (fcc_volume_fraction_reference, and a numpy script, docs/coarse_graining.md) gives the largest
+  // error over the cell: c = 2D 0.224 % (site), 2.25D 0.275 %, 2.5D 0.208 %, 2.75D 0.119 %,
+  // 3D 0.085 % (octahedral hole).  So the issue's ±0.2 % is tested at c = 3D.
   const double D = 1.0, a = std::sqrt(2.0) * D, expected = pi / (3 * std::sqrt(2.0));  // 0.740480
   const int cells = 6;
-  Particles P;
-  const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-  for (int i = 0; i < cells; ++i)
-    for (int j = 0; j < cells; ++j)
-      for (int k = 0; k < cells; ++k)
-        for (const auto& b : basis) P.add((i + b[0]) * a, (j + b[1]) * a, (k + b[2]) * a, 0, 0, 0, D / 2, 1, 0);
+  const Particles P = fcc_lattice(cells, cells, cells, a, D);
   const Domain box = Domain::periodic_box(cells * a, cells * a, cells * a);
   CHECK(expected == Approx(0.740480).epsilon(1e-6));
-  SECTION("c = 2D") {
-    CoarseGrainer<XYZ, Lucy> cg(box, {2 * D, a / 8});  // grid contains sites, octahedral and tetrahedral holes
+  SECTION("c = 3D: every grid point, random points and the named points within 0.2 %") {
+    const double c = 3 * D;
+    CoarseGrainer<XYZ, Lucy> cg(box, {c, a / 8});  // grid contains sites, octahedral and tetrahedral holes, bond midpoints
     const Fields f = derive_fields(cg.moments(P.spans()));
-    // The issue asks for ±0.2 %.  An independent direct lattice sum of the 3-D Lucy kernel (c = 2D)
-    // gives +0.224 % at a lattice site and −0.198 % at an octahedral hole, so ±0.2 % cannot hold
-    // at every point; we require ±0.25 % everywhere and ±0.2 % away from the sites.
+    const double grid_dev = max_relative_deviation(cg.grid(), f.c, expected, [](auto&) { return true; });
+    CHECK(grid_dev <= 0.002);
+    CHECK(grid_dev == Approx(0.000849).margin(0.00001));  // the lattice sum's maximum, at the octahedral hole
+    std::mt19937 rng(31);
+    std::uniform_real_distribution<double> u(0, cells * a);
+    std::vector<std::array<double, 3>> pts;
+    for (int k = 0; k < 200; ++k) pts.push_back({u(rng), u(rng), u(rng)});
+    for (const auto& q : fcc_named_points) pts.push_back({(2 + q[0]) * a, (3 + q[1]) * a, (1 + q[2]) * a});
+    const Fields g = derive_fields(cg.moments_at(P.spans(), pts));
+    for (std::size_t k = 0; k < pts.size(); ++k) {
+      const auto e = static_cast<Eigen::Index>(k);
+      CHECK(std::abs(g.c(e) / expected - 1) <= 0.002);
+      CHECK(g.c(e) == Approx(fcc_volume_fraction_reference(pts[k], a, D, c)).epsilon(1e-12));
+    }
+  }
+  SECTION("c = 2D (documented check): +0.224 % at the sites, within 0.2 % away from them") {
+    CoarseGrainer<XYZ, Lucy> cg(box, {2 * D, a / 8});
+    const Fields f = derive_fields(cg.moments(P.spans()));
+    // the lattice sum gives +0.2241 % at a lattice site and −0.1984 % at an octahedral hole
     CHECK(max_relative_deviation(cg.grid(), f.c, expected, [](auto&) { return true; }) <= 0.0025);
+    CHECK(f.c(0) / expected - 1 == Approx(0.002241).margin(0.000001));  // grid point 0 is a site
     const double dev_off_site = max_relative_deviation(cg.grid(), f.c, expected, [&](const std::array<double, 3>& p) {
       for (int i = 0; i < cells; ++i)
         for (int j = 0; j < cells; ++j)
           for (int k = 0; k < cells; ++k)
-            for (const auto& b : basis) {
+            for (const auto& b : fcc_basis) {
               const double dx = p[0] - (i + b[0]) * a, dy = p[1] - (j + b[1]) * a, dz = p[2] - (k + b[2]) * a;
               if (dx * dx + dy * dy + dz * dz < 0.01) return false;
             }
       return true;
     });
     CHECK(dev_off_site <= 0.002);
-  }
-  SECTION("c = 3D: within 0.2 % at every point") {
-    CoarseGrainer<XYZ, Lucy> cg(box, {3 * D, a / 8});
-    const Fields f = derive_fields(cg.moments(P.spans()));
-    CHECK(max_relative_deviation(cg.grid(), f.c, expected, [](auto&) { return true; }) <= 0.002);
   }
 }
 
@@ -288,39 +369,70 @@ TEST_CASE("Rigid translation gives zero temperature", "[cg][temperature]") {
     }
 }
 
-TEST_CASE("Uniform shear v_x = gamma z on FCC: T per unit mass = gamma^2 c^2 / 36 at c = 2", "[cg][temperature]") {
-  const double D = 1.0, a = std::sqrt(2.0) * D, gamma = 0.8, c = 2.0;
-  const int cx = 4, cz = 8;
-  Particles P;
-  const double basis[4][3] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
-  for (int i = 0; i < cx; ++i)
-    for (int j = 0; j < cx; ++j)
-      for (int k = 0; k < cz; ++k)
-        for (const auto& b : basis) {
-          const double z = (k + b[2]) * a;
-          P.add((i + b[0]) * a, (j + b[1]) * a, z, gamma * z, 0, 0, D / 2, 1, 0);
-        }
-  Domain dom = Domain::periodic_box(cx * a, cx * a, cz * a);
-  dom.axes[2].periodic = false;  // no wrap of the velocity profile along z
-  CoarseGrainer<XYZ, Lucy> cg(dom, {c, a / 8});
-  const Fields f = derive_fields(cg.moments(P.spans()));
-  const double expected = gamma * gamma * c * c / 36;
-  const Grid& g = cg.grid();
-  double worst = 0, sum = 0;
-  int count = 0;
-  for (std::size_t i = 0; i < g.size(); ++i) {
-    const double z = g.coordinate(2, g.unflatten(i)[2]);
-    if (z < 2 * a || z >= 4 * a) continue;  // two full lattice periods in the interior
-    const double t = f.T_per_mass(static_cast<Eigen::Index>(i));
-    worst = std::max(worst, std::abs(t / expected - 1));
-    sum += t;
-    ++count;
+TEST_CASE("Uniform shear v_x = gamma z on FCC: T per unit mass = gamma^2 c^2 / 36 within 2 % at c = 2", "[cg][temperature]") {
+  // The issue fixes c = 2 but not the lattice.  The independent direct lattice sum gives the
+  // largest pointwise error at c = 2 for nearest-neighbour distance d_nn = 1 (touching D = 1):
+  // 2.10 % (sites); 0.9: 1.09 %; 0.8: 0.62 %; 0.7: 0.354 %; 0.5: 0.033 %.  The issue's 2 % is
+  // tested at d_nn = 0.7 at every sample point; d_nn = 1 is kept as a documented check.
+  const double gamma = 0.8, c = 2.0, expected = gamma * gamma * c * c / 36;
+  auto run = [&](double dnn, int cx, int cz) {
+    const double a = std::sqrt(2.0) * dnn;
+    const Particles P = fcc_lattice(cx, cx, cz, a, dnn, gamma);
+    Domain dom = Domain::periodic_box(cx * a, cx * a, cz * a);
+    dom.axes[2].periodic = false;  // no wrap of the velocity profile along z (open ends, no walls)
+    return std::tuple{P, dom, a};
+  };
+  SECTION("d_nn = 0.7: every interior grid point, random points and the named points within 2 %") {
+    const auto [P, dom, a] = run(0.7, 5, 9);
+    CoarseGrainer<XYZ, Lucy> cg(dom, {c, a / 8});
+    const Fields f = derive_fields(cg.moments(P.spans()));
+    const Grid& g = cg.grid();
+    const double zlo = c, zhi = (9 - 0.5) * a - c;  // every lattice site within c of the point exists
+    double worst = 0;
+    int count = 0;
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      const double z = g.coordinate(2, g.unflatten(i)[2]);
+      if (z < zlo || z > zhi) continue;
+      worst = std::max(worst, std::abs(f.T_per_mass(static_cast<Eigen::Index>(i)) / expected - 1));
+      ++count;
+    }
+    REQUIRE(count > 10000);
+    CHECK(worst <= 0.02);
+    CHECK(worst == Approx(0.003544).margin(0.00002));  // the lattice sum's maximum (octahedral hole)
+    std::mt19937 rng(17);
+    std::uniform_real_distribution<double> ux(0, 5 * a), uz(zlo, zhi);
+    std::vector<std::array<double, 3>> pts;
+    for (int k = 0; k < 200; ++k) pts.push_back({ux(rng), ux(rng), uz(rng)});
+    for (const auto& q : fcc_named_points) pts.push_back({(1 + q[0]) * a, (2 + q[1]) * a, (4 + q[2]) * a});
+    const Fields h = derive_fields(cg.moments_at(P.spans(), pts));
+    for (std::size_t k = 0; k < pts.size(); ++k) {
+      const double t = h.T_per_mass(static_cast<Eigen::Index>(k));
+      CHECK(std::abs(t / expected - 1) <= 0.02);
+      CHECK(t == Approx(fcc_shear_temperature_reference(pts[k], a, c, gamma)).epsilon(1e-9));
+    }
   }
-  // The mean over lattice periods is within the issue's 2 %.  Pointwise, an independent direct
-  // lattice sum gives −2.10 % at lattice sites and +1.96 % at octahedral holes, so the pointwise
-  // bound is 2.2 % (the issue's 2 % holds everywhere except near the sites).
-  CHECK(sum / count == Approx(expected).epsilon(0.02));
-  CHECK(worst <= 0.022);
+  SECTION("d_nn = 1, touching spheres (documented check): mean within 2 %, -2.10 % at the sites") {
+    const auto [P, dom, a] = run(1.0, 4, 8);
+    CoarseGrainer<XYZ, Lucy> cg(dom, {c, a / 8});
+    const Fields f = derive_fields(cg.moments(P.spans()));
+    const Grid& g = cg.grid();
+    double worst = 0, sum = 0;
+    int count = 0;
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      const double z = g.coordinate(2, g.unflatten(i)[2]);
+      if (z < 2 * a || z >= 4 * a) continue;  // two full lattice periods in the interior
+      const double t = f.T_per_mass(static_cast<Eigen::Index>(i));
+      worst = std::max(worst, std::abs(t / expected - 1));
+      sum += t;
+      ++count;
+    }
+    // the lattice sum gives −2.10 % at the sites and +1.96 % at the octahedral holes
+    CHECK(sum / count == Approx(expected).epsilon(0.02));
+    CHECK(worst <= 0.022);
+    CHECK(worst == Approx(0.021024).margin(0.00002));
+    const std::array<double, 3> site{2 * a, 2 * a, 3 * a};
+    CHECK(fcc_shear_temperature_reference(site, a, c, gamma) / expected - 1 == Approx(-0.021024).margin(0.000002));
+  }
 }
 
 TEST_CASE("Two species with known velocities: T_S, T_L and the mixture T by hand", "[cg][temperature][species]") {
