@@ -7,9 +7,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <concepts>
 #include <fstream>
 #include <numbers>
 #include <random>
+#include <span>
 #include <sstream>
 #include <string>
 #include <tuple>
@@ -771,6 +773,291 @@ TEST_CASE("CSV and VTI output: format contract", "[cg][io]") {
   CHECK_THAT(v, Contains("<VTKFile type=\"ImageData\"") && Contains("WholeExtent=\"0 0 0 160 0 64\"") &&
                     Contains("Name=\"cL_over_c\"") && Contains("Name=\"psi\"") && Contains("</VTKFile>"));
   CHECK_THROWS_AS(write_csv(f, std::string("/nonexistent-dir/x.csv")), std::runtime_error);
+}
+
+// ------------------------------------------------------------------------------ fields policies
+
+namespace {
+
+/// A user-defined fields policy: coarse-grains a per-particle scalar `tag` held by the policy
+/// object (a span over the user's array, indexed by ParticleRef::index) and the particle radius.
+struct TagFields {
+  static constexpr std::string_view name = "Tag";
+  static constexpr std::size_t slots = 3;  // Σ φ, Σ tag φ, Σ r φ
+  struct Values {
+    Eigen::ArrayXd n, tag_density, tag_mean, radius_mean;
+  };
+  static constexpr std::array<FieldColumn<Values>, 4> table{{
+      {"n", "L^-3", "number density", &Values::n},
+      {"tag_density", "[tag] L^-3", "sum tag phi", &Values::tag_density},
+      {"tag_mean", "[tag]", "kernel-weighted mean tag (0 where n = 0)", &Values::tag_mean},
+      {"radius_mean", "L", "kernel-weighted mean radius (0 where n = 0)", &Values::radius_mean},
+  }};
+  std::span<const double> tag;  // one value per particle
+  using Charge = std::array<double, slots>;
+  [[nodiscard]] Charge charge(const ParticleRef& p, double w) const { return {w, w * tag[p.index], w * p.radius}; }
+  static void deposit(const Charge& q, double phi, double* slots_out) {
+    for (std::size_t k = 0; k < slots; ++k) slots_out[k] += phi * q[k];
+  }
+  static void finalise(std::span<const double, slots> m, const std::array<double, 3>&, Values& v, Eigen::Index i) {
+    v.n(i) = m[0];
+    v.tag_density(i) = m[1];
+    if (m[0] > 0) {
+      v.tag_mean(i) = m[1] / m[0];
+      v.radius_mean(i) = m[2] / m[0];
+    }
+  }
+};
+static_assert(CoarseGrainingFields<TagFields> && !ShiftsReferenceVelocity<TagFields>);
+
+// Types that are not fields policies: each misses or breaks one requirement of the concept.
+struct NoFinalise {
+  static constexpr std::string_view name = "bad";
+  static constexpr std::size_t slots = 1;
+  struct Values { Eigen::ArrayXd n; };
+  static constexpr std::array<FieldColumn<Values>, 1> table{{{"n", "L^-3", "n", &Values::n}}};
+  using Charge = double;
+  static Charge charge(const ParticleRef&, double w) { return w; }
+  static void deposit(const Charge& q, double phi, double* s) { s[0] += phi * q; }
+};
+struct ZeroSlots : NoFinalise {
+  static constexpr std::size_t slots = 0;
+  static void finalise(std::span<const double, 0>, const std::array<double, 3>&, Values&, Eigen::Index) {}
+};
+struct WrongDeposit : NoFinalise {  // deposit takes a std::vector instead of the slot pointer
+  static void deposit(const Charge& q, double phi, std::vector<double>& s) { s[0] += phi * q; }
+  static void finalise(std::span<const double, 1>, const std::array<double, 3>&, Values&, Eigen::Index) {}
+};
+struct TableOfOtherValues : NoFinalise {  // the table names columns of another struct
+  static constexpr std::array<FieldColumn<Fields>, 1> table{{{"n", "L^-3", "n", &Fields::n}}};
+  static void finalise(std::span<const double, 1>, const std::array<double, 3>&, Values&, Eigen::Index) {}
+};
+struct Complete : NoFinalise {  // the same with finalise: a valid policy
+  static void finalise(std::span<const double, 1> m, const std::array<double, 3>&, Values& v, Eigen::Index i) { v.n(i) = m[0]; }
+};
+static_assert(!CoarseGrainingFields<NoFinalise>);
+static_assert(!CoarseGrainingFields<ZeroSlots>);
+static_assert(!CoarseGrainingFields<WrongDeposit>);
+static_assert(!CoarseGrainingFields<TableOfOtherValues>);
+static_assert(!CoarseGrainingFields<int>);
+static_assert(!CoarseGrainingFields<Lucy>);
+static_assert(CoarseGrainingFields<Complete>);
+static_assert(CoarseGrainingFields<BinaryMixtureFields> && CoarseGrainingFields<DensityFields> && CoarseGrainingFields<MomentumFields>);
+
+/// Two species, random positions in the chute (some touching the walls) and velocities.
+Particles random_mixture(std::uint32_t seed, int count, double L, double W, double H, bool two_species = true) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  Particles P;
+  for (int i = 0; i < count; ++i) {
+    const int sp = two_species ? i % 2 : 0;
+    const double r = sp ? 0.75 : 0.375;
+    P.add(L * u(rng), r + (W - 2 * r) * u(rng), r + (H - 2 * r) * u(rng), 8 + 4 * u(rng), u(rng) - 0.5, u(rng) - 0.5, r,
+          8 * r * r * r, sp);
+  }
+  return P;
+}
+
+/// max |a − b| / max |b|.
+double scaled_difference(const Eigen::ArrayXd& a, const Eigen::ArrayXd& b) {
+  const double scale = b.abs().maxCoeff();
+  return scale > 0 ? (a - b).abs().maxCoeff() / scale : (a - b).abs().maxCoeff();
+}
+
+}  // namespace
+
+TEST_CASE("DensityFields: box average N V_p / V_box to 1e-10 and pi/6 on a simple cubic lattice", "[cg][fields]") {
+  const double D = 1.0;
+  const int n = 6;
+  Particles P;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      for (int k = 0; k < n; ++k) P.add(i * D, j * D, k * D + 0.3, 0, 0, 0, D / 2, 1.7, 0);
+  const Domain box = Domain::periodic_box(n * D, n * D, n * D);
+  const double expected = static_cast<double>(P.size()) * sphere_volume(D / 2) / (n * n * n * D * D * D);  // = π/6
+  SECTION("Z coordinates: exact piecewise Gauss-Legendre quadrature of the field over the box") {
+    const double c = 2.0, Lz = n * D;
+    CoarseGrainer<Z, Lucy, DensityFields> cg(box, {c, 0.1});
+    std::vector<double> bp{0, Lz};
+    for (double z : P.z)
+      for (double b : {z, z - c, z + c}) bp.push_back(b - Lz * std::floor(b / Lz));
+    std::sort(bp.begin(), bp.end());
+    const GaussLegendre gl(3);
+    std::vector<std::array<double, 1>> pts;
+    std::vector<double> wts;
+    for (std::size_t k = 0; k + 1 < bp.size(); ++k) {
+      const double lo = bp[k], hi = bp[k + 1];
+      if (hi - lo < 1e-14) continue;
+      for (std::size_t q = 0; q < gl.x.size(); ++q) {
+        pts.push_back({0.5 * (lo + hi) + 0.5 * (hi - lo) * gl.x[q]});
+        wts.push_back(0.5 * (hi - lo) * gl.w[q]);
+      }
+    }
+    const DensityFields::Values f = derive_fields(cg.moments_at(P.spans(), pts));
+    double c_int = 0, rho_int = 0, n_int = 0;
+    for (std::size_t q = 0; q < pts.size(); ++q) {
+      const auto e = static_cast<Eigen::Index>(q);
+      c_int += wts[q] * f.c(e);
+      rho_int += wts[q] * f.rho(e);
+      n_int += wts[q] * f.n(e);
+    }
+    CHECK(c_int / Lz == Approx(expected).epsilon(1e-10));
+    CHECK(rho_int / Lz == Approx(1.7 * static_cast<double>(P.size()) / (n * n * n)).epsilon(1e-10));
+    CHECK(n_int / Lz == Approx(static_cast<double>(P.size()) / (n * n * n)).epsilon(1e-10));
+  }
+  SECTION("XYZ grid: pi/6 within 1.6 % at every point (c = 2D), equal to the full policy's c") {
+    CoarseGrainer<XYZ, Lucy, DensityFields> cg(box, {2 * D, 0.25});
+    const auto f = derive_fields(cg.moments(P.spans()));
+    CHECK(max_relative_deviation(cg.grid(), f.c, pi / 6, [](auto&) { return true; }) <= 0.016);
+    CoarseGrainer<XYZ, Lucy> full(box, {2 * D, 0.25});
+    const Fields g = derive_fields(full.moments(P.spans()));
+    CHECK((f.c == g.c).all());  // one species: the same sums in the same order, bit for bit
+    CHECK((f.n == g.n).all());
+    CHECK((f.rho == g.rho).all());
+  }
+}
+
+TEST_CASE("Reduced policies give the corresponding fields of the full policy", "[cg][fields]") {
+  const double L = 10, W = 12, H = 8;
+  const Particles P = random_mixture(4, 800, L, W, H);
+  for (bool renormalise : {false, true}) {
+    INFO("renormalise_at_walls = " << renormalise);
+    const Domain dom = Domain::chute(L, W, H);
+    const CoarseGrainingParameters par{2.25, 0.25, renormalise};
+    CoarseGrainer<YZ, Lucy> full(dom, par);
+    CoarseGrainer<YZ, Lucy, DensityFields> dens(dom, par);
+    CoarseGrainer<YZ, Lucy, MomentumFields> mom(dom, par);
+    const Fields f = derive_fields(full.moments(P.spans()));
+    const DensityFields::Values d = derive_fields(dens.moments(P.spans()));
+    const MomentumFields::Values m = derive_fields(mom.moments(P.spans()));
+    REQUIRE(f.n.maxCoeff() > 0);
+    // S and L are summed separately by the full policy: equal up to round-off
+    CHECK(scaled_difference(d.n, f.n) <= 1e-14);
+    CHECK(scaled_difference(d.c, f.c) <= 1e-14);
+    CHECK(scaled_difference(d.rho, f.rho) <= 1e-14);
+    CHECK(scaled_difference(m.n, f.n) <= 1e-14);
+    CHECK(scaled_difference(m.c, f.c) <= 1e-14);
+    CHECK(scaled_difference(m.rho, f.rho) <= 1e-14);
+    CHECK(scaled_difference(m.Vx, f.Vx) <= 1e-13);
+    CHECK(scaled_difference(m.Vy, f.Vy) <= 1e-12);
+    CHECK(scaled_difference(m.Vz, f.Vz) <= 1e-12);
+    CHECK(scaled_difference(m.rhoVx, f.rhoVx) <= 1e-13);
+    CHECK(scaled_difference(m.rhoVy, f.rho * f.Vy) <= 1e-12);
+    CHECK(scaled_difference(m.rhoVz, f.rho * f.Vz) <= 1e-12);
+    // arbitrary points (brute force path)
+    const std::vector<std::array<double, 2>> pts{{3.1, 2.2}, {0.2, 0.4}, {11.5, 7.9}, {6, 4}};
+    const Fields fp = derive_fields(full.moments_at(P.spans(), pts));
+    const MomentumFields::Values mp = derive_fields(mom.moments_at(P.spans(), pts));
+    CHECK(scaled_difference(mp.rho, fp.rho) <= 1e-14);
+    CHECK(scaled_difference(mp.Vy, fp.Vy) <= 1e-12);
+  }
+  SECTION("time averages with a changing mean velocity (shift of the reference velocity)") {
+    CoarseGrainer<YZ, Lucy> full(Domain::chute(L, W, H), {2.25, 0.5});
+    CoarseGrainer<YZ, Lucy, MomentumFields> mom(Domain::chute(L, W, H), {2.25, 0.5});
+    CoarseGrainer<YZ, Lucy, DensityFields> dens(Domain::chute(L, W, H), {2.25, 0.5});
+    TimeAverage af(full, 2);
+    BasicTimeAverage am(mom, 2);  // deduced: BasicTimeAverage<MomentumFields>
+    BasicTimeAverage ad(dens, 2);
+    static_assert(std::same_as<decltype(am), BasicTimeAverage<MomentumFields>>);
+    for (std::uint32_t s = 0; s < 6; ++s) {
+      Particles Q = random_mixture(10 + s, 400, L, W, H);
+      for (double& v : Q.vx) v += 3.0 * s;  // each snapshot has another mean velocity
+      af.add(full, Q.spans());
+      am.add(mom, Q.spans());
+      ad.add(dens, Q.spans());
+    }
+    const CoarseGrainedFields rf = af.result();
+    const BasicCoarseGrainedFields<MomentumFields> rm = am.result();
+    const auto rd = ad.result();
+    CHECK(rm.blocks == 3);
+    CHECK(scaled_difference(rm.mean.Vx, rf.mean.Vx) <= 1e-13);
+    CHECK(scaled_difference(rm.mean.Vz, rf.mean.Vz) <= 1e-12);
+    CHECK(scaled_difference(rm.se.Vx, rf.se.Vx) <= 1e-9);
+    CHECK(scaled_difference(rd.mean.c, rf.mean.c) <= 1e-14);
+    CHECK(scaled_difference(rd.se.rho, rf.se.rho) <= 1e-9);
+    // save/load of a non-default policy continues identically; another policy's state is refused
+    std::stringstream st(std::ios::in | std::ios::out | std::ios::binary);
+    am.save(st);
+    BasicTimeAverage<MomentumFields> back(mom, 2);
+    back.load(st);
+    CHECK((back.result().mean.Vx == rm.mean.Vx).all());
+    std::stringstream other(std::ios::in | std::ios::out | std::ios::binary);
+    af.save(other);
+    CHECK_THROWS_WITH(back.load(other), Contains("another fields policy"));
+  }
+}
+
+TEST_CASE("A user-defined fields policy works through the same engine", "[cg][fields]") {
+  const double L = 10, W = 12, H = 8, a = 3.7;
+  const Particles P = random_mixture(8, 600, L, W, H, /*two_species=*/false);  // all r = 0.375
+  const std::vector<double> constant(P.size(), a);
+  const Domain dom = Domain::chute(L, W, H);
+  CoarseGrainer<YZ, Lucy> full(dom, {2.0, 0.25});
+  const Fields f = derive_fields(full.moments(P.spans()));
+  SECTION("a constant scalar a gives a n; the radius gives r n") {
+    CoarseGrainer<YZ, Lucy, TagFields> cg(dom, {2.0, 0.25}, TagFields{constant});
+    const TagFields::Values t = derive_fields(cg.moments(P.spans()));
+    CHECK((t.n == f.n).all());
+    CHECK(scaled_difference(t.tag_density, a * f.n) <= 1e-14);
+    for (Eigen::Index i = 0; i < t.n.size(); ++i) {
+      if (f.n(i) <= 0) continue;
+      REQUIRE(t.tag_mean(i) == Approx(a).epsilon(1e-13));
+      REQUIRE(t.radius_mean(i) == Approx(0.375).epsilon(1e-13));
+    }
+  }
+  SECTION("a varying tag: a single particle's field is tag times the kernel divided by L") {
+    Particles Q;
+    Q.add(3.3, 6.1, 4.05, 0, 0, 0, 0.5, 1.0, 0);
+    Q.add(7.0, 6.1, 4.05, 0, 0, 0, 0.5, 1.0, 0);  // same (y, z): the x-average adds the two tags
+    const std::vector<double> tags{2.0, -0.5};
+    CoarseGrainer<YZ, Lucy, TagFields> cg(dom, {2.0, 0.25}, TagFields{tags});
+    const TagFields::Values t = derive_fields(cg.moments(Q.spans()));
+    const Grid& g = cg.grid();
+    for (std::size_t i = 0; i < g.size(); i += 13) {
+      const auto idx = g.unflatten(i);
+      const double r = std::hypot(g.coordinate(0, idx[0]) - 6.1, g.coordinate(1, idx[1]) - 4.05);
+      const double phi = r < 2.0 ? 5 / (pi * 4.0) * (1 + 1.5 * r) * std::pow(1 - 0.5 * r, 3) : 0.0;  // 2-D Lucy, c = 2
+      CHECK(t.tag_density(static_cast<Eigen::Index>(i)) == Approx(1.5 * phi / L).margin(1e-15));
+      if (phi > 0) CHECK(t.tag_mean(static_cast<Eigen::Index>(i)) == Approx(0.75).epsilon(1e-13));
+    }
+  }
+  SECTION("time average, profile, CSV and VTI of the user policy's fields") {
+    CoarseGrainer<YZ, Lucy, TagFields> cg(dom, {2.0, 0.5}, TagFields{constant});
+    BasicTimeAverage avg(cg, 1);
+    avg.add(cg, P.spans());
+    avg.add(cg, P.spans());
+    const auto r = avg.result();
+    const auto prof = vertical_profile(r, 6.0);
+    CHECK(prof.column("tag_mean")(8) == Approx(a).epsilon(1e-13));
+    CHECK(prof.column("tag_mean", true)(8) == Approx(0).margin(1e-12));
+    CHECK_THROWS_WITH(prof.column("c"), Contains("field name = c") && Contains("Tag"));
+    std::ostringstream os;
+    write_csv(r, os);
+    const std::string csv = os.str();
+    CHECK_THAT(csv, Contains("# fields: Tag\n") && Contains("# column tag_mean [[tag]]: kernel-weighted mean tag"));
+    CHECK_THAT(csv, Contains("\ny,z,n,tag_density,tag_mean,radius_mean,n_se,tag_density_se,tag_mean_se,radius_mean_se\n"));
+    CHECK_THAT(csv, !Contains("psi") && !Contains("cL_over_c"));
+    std::ostringstream vti;
+    write_vti(r, vti);
+    CHECK_THAT(vti.str(), Contains("Scalars=\"n\">") && Contains("Name=\"tag_mean\"") && Contains("Name=\"radius_mean_se\"") &&
+                              !Contains("Name=\"V\"") && !Contains("psi"));
+  }
+  SECTION("reduced policies write their own columns; MomentumFields has psi and V") {
+    CoarseGrainer<YZ, Lucy, DensityFields> dens(dom, {2.0, 0.5});
+    std::ostringstream os;
+    write_csv(snapshot_fields(dens, P.spans()), os);
+    CHECK_THAT(os.str(), Contains("\ny,z,n,c,rho,n_se,c_se,rho_se\n") && Contains("# fields: Density\n"));
+    CoarseGrainer<YZ, Lucy, MomentumFields> mom(dom, {2.0, 0.5});
+    const auto sm = snapshot_fields(mom, P.spans());
+    std::ostringstream om, vm;
+    write_csv(sm, om);
+    write_vti(sm, vm);
+    CHECK_THAT(om.str(), Contains("\ny,z,n,c,rho,Vx,Vy,Vz,rhoVx,rhoVy,rhoVz,psi,n_se,"));
+    CHECK_THAT(vm.str(), Contains("Scalars=\"c\" Vectors=\"V\"") && Contains("Name=\"psi\""));
+    const CoarseGrainer<YZ, Lucy> fullc(dom, {2.0, 0.5});
+    const auto sf = snapshot_fields(fullc, P.spans());
+    CHECK(scaled_difference(stream_function(sm.grid, sm.mean), stream_function(sf.grid, sf.mean)) <= 1e-12);
+  }
 }
 
 // ----------------------------------------------------------------------------------- validation
