@@ -2,6 +2,7 @@
 // ~12 000 random particles (50:50 small/large, r_S = 0.375, r_L = 0.75) in a 20 × 40 × 20 box,
 // Lucy kernel with the paper's window c = 2(r_S + r_L) = 2.25, YZ grid of spacing 0.25 over the
 // 40 × 20 section (161 × 81 points).  Target: well under 50 ms per snapshot on one core.
+// BM_YZ_moments_fields_policy: the same with the fields policies (24, 6 and 3 slots per point).
 #include <benchmark/benchmark.h>
 
 #include "granular/coarse_graining.hpp"
@@ -48,6 +49,19 @@ void BM_YZ_moments(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * state.range(0));
 }
 
+template <class F>
+void BM_YZ_moments_fields_policy(benchmark::State& state) {  // the reduced fields policies, Lucy
+  const Snapshot snap(static_cast<std::size_t>(state.range(0)));
+  const CoarseGrainer<YZ, Lucy, F> cg(Domain::chute(20, 40, 20), {default_cutoff(0.375, 0.75), 0.25});
+  BasicRawMoments<F> raw;
+  for (auto _ : state) {
+    cg.moments(snap.spans(), raw);
+    benchmark::DoNotOptimize(raw.data.data());
+  }
+  state.counters["slots"] = static_cast<double>(F::slots);
+  state.SetItemsProcessed(state.iterations() * state.range(0));
+}
+
 void BM_YZ_snapshot_fields(benchmark::State& state) {  // moments + derived fields
   const Snapshot snap(static_cast<std::size_t>(state.range(0)));
   const CoarseGrainer<YZ, Lucy> cg(Domain::chute(20, 40, 20), {default_cutoff(0.375, 0.75), 0.25});
@@ -70,5 +84,8 @@ void BM_YZ_time_average_add(benchmark::State& state) {  // moments + accumulatio
 
 BENCHMARK_TEMPLATE(BM_YZ_moments, Lucy)->Args({12000, 0})->Args({12000, 1})->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_YZ_moments, Gaussian)->Args({12000, 0})->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_YZ_moments_fields_policy, BinaryMixtureFields)->Arg(12000)->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_YZ_moments_fields_policy, MomentumFields)->Arg(12000)->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_YZ_moments_fields_policy, DensityFields)->Arg(12000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_YZ_snapshot_fields)->Arg(12000)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_YZ_time_average_add)->Unit(benchmark::kMillisecond);
