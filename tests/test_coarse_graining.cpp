@@ -15,6 +15,7 @@
 #include <sstream>
 #include <string>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 using namespace granular::cg;
@@ -66,6 +67,28 @@ struct Particles {
 };
 
 double sphere_volume(double r) { return 4.0 / 3.0 * pi * r * r * r; }
+
+/// Exact quadrature over [0, Lz) of a periodic 1-D Lucy field of particles at heights z (cutoff c):
+/// the field is a polynomial of degree 4 between the breakpoints z_p, z_p ± c (mod Lz), so
+/// 3-point Gauss–Legendre on every piece is exact.  Returns the points and weights.
+std::pair<std::vector<std::array<double, 1>>, std::vector<double>> periodic_z_quadrature(const std::vector<double>& z, double c, double Lz) {
+  std::vector<double> bp{0, Lz};
+  for (double zp : z)
+    for (double b : {zp, zp - c, zp + c}) bp.push_back(b - Lz * std::floor(b / Lz));
+  std::sort(bp.begin(), bp.end());
+  const GaussLegendre gl(3);
+  std::vector<std::array<double, 1>> pts;
+  std::vector<double> wts;
+  for (std::size_t k = 0; k + 1 < bp.size(); ++k) {
+    const double lo = bp[k], hi = bp[k + 1];
+    if (hi - lo < 1e-14) continue;
+    for (std::size_t q = 0; q < gl.x.size(); ++q) {
+      pts.push_back({0.5 * (lo + hi) + 0.5 * (hi - lo) * gl.x[q]});
+      wts.push_back(0.5 * (hi - lo) * gl.w[q]);
+    }
+  }
+  return {pts, wts};
+}
 
 /// Max |f/expected − 1| over the grid points accepted by `keep`.
 template <class Keep>
@@ -315,22 +338,7 @@ TEST_CASE("Periodic box: box average of the volume fraction equals N V_p / V_box
   SECTION("Z coordinates, exact piecewise Gauss-Legendre quadrature of the field (1e-10)") {
     for (double c : {2.0, 4.5}) {  // 4.5 > Lz/2: several images of a particle overlap
       CoarseGrainer<Z, Lucy> cg(box, {c, 0.1});
-      // the 1-D Lucy field is a polynomial of degree 4 between the breakpoints z_p, z_p ± c (mod Lz)
-      std::vector<double> bp{0, Lz};
-      for (double z : P.z)
-        for (double b : {z, z - c, z + c}) bp.push_back(b - Lz * std::floor(b / Lz));
-      std::sort(bp.begin(), bp.end());
-      const GaussLegendre gl(3);
-      std::vector<std::array<double, 1>> pts;
-      std::vector<double> wts;
-      for (std::size_t k = 0; k + 1 < bp.size(); ++k) {
-        const double a = bp[k], b = bp[k + 1];
-        if (b - a < 1e-14) continue;
-        for (std::size_t q = 0; q < gl.x.size(); ++q) {
-          pts.push_back({0.5 * (a + b) + 0.5 * (b - a) * gl.x[q]});
-          wts.push_back(0.5 * (b - a) * gl.w[q]);
-        }
-      }
+      const auto [pts, wts] = periodic_z_quadrature(P.z, c, Lz);
       const Fields f = derive_fields(cg.moments_at(P.spans(), pts));
       double integral = 0;
       for (std::size_t q = 0; q < pts.size(); ++q) integral += wts[q] * f.c(static_cast<Eigen::Index>(q));
@@ -878,21 +886,7 @@ TEST_CASE("DensityFields: box average N V_p / V_box to 1e-10 and pi/6 on a simpl
   SECTION("Z coordinates: exact piecewise Gauss-Legendre quadrature of the field over the box") {
     const double c = 2.0, Lz = n * D;
     CoarseGrainer<Z, Lucy, DensityFields> cg(box, {c, 0.1});
-    std::vector<double> bp{0, Lz};
-    for (double z : P.z)
-      for (double b : {z, z - c, z + c}) bp.push_back(b - Lz * std::floor(b / Lz));
-    std::sort(bp.begin(), bp.end());
-    const GaussLegendre gl(3);
-    std::vector<std::array<double, 1>> pts;
-    std::vector<double> wts;
-    for (std::size_t k = 0; k + 1 < bp.size(); ++k) {
-      const double lo = bp[k], hi = bp[k + 1];
-      if (hi - lo < 1e-14) continue;
-      for (std::size_t q = 0; q < gl.x.size(); ++q) {
-        pts.push_back({0.5 * (lo + hi) + 0.5 * (hi - lo) * gl.x[q]});
-        wts.push_back(0.5 * (hi - lo) * gl.w[q]);
-      }
-    }
+    const auto [pts, wts] = periodic_z_quadrature(P.z, c, Lz);
     const DensityFields::Values f = derive_fields(cg.moments_at(P.spans(), pts));
     double c_int = 0, rho_int = 0, n_int = 0;
     for (std::size_t q = 0; q < pts.size(); ++q) {
