@@ -804,6 +804,9 @@ struct TagFields {
   std::span<const double> tag;  // one value per particle
   using Charge = std::array<double, slots>;
   [[nodiscard]] Charge charge(const ParticleRef& p, double w) const { return {w, w * tag[p.index], w * p.radius}; }
+  void validate(const ParticleSpans& p) const {  // optional hook: called before every snapshot
+    if (tag.size() != p.size()) throw_invalid_argument("tag.size()", tag.size(), "equal to the number of particles");
+  }
   static void deposit(const Charge& q, double phi, double* slots_out) {
     for (std::size_t k = 0; k < slots; ++k) slots_out[k] += phi * q[k];
   }
@@ -816,7 +819,7 @@ struct TagFields {
     }
   }
 };
-static_assert(CoarseGrainingFields<TagFields> && !ShiftsReferenceVelocity<TagFields>);
+static_assert(CoarseGrainingFields<TagFields> && !ShiftsReferenceVelocity<TagFields> && ValidatesParticles<TagFields>);
 
 // Types that are not fields policies: each misses or breaks one requirement of the concept.
 struct NoFinalise {
@@ -993,6 +996,8 @@ TEST_CASE("A user-defined fields policy works through the same engine", "[cg][fi
     const TagFields::Values t = derive_fields(cg.moments(P.spans()));
     CHECK((t.n == f.n).all());
     CHECK(scaled_difference(t.tag_density, a * f.n) <= 1e-14);
+    CoarseGrainer<YZ, Lucy, TagFields> short_tags(dom, {2.0, 0.25}, TagFields{std::span<const double>(constant).first(10)});
+    CHECK_THROWS_WITH(short_tags.moments(P.spans()), Contains("tag.size() = 10"));
     for (Eigen::Index i = 0; i < t.n.size(); ++i) {
       if (f.n(i) <= 0) continue;
       REQUIRE(t.tag_mean(i) == Approx(a).epsilon(1e-13));

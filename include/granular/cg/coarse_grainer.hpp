@@ -179,6 +179,7 @@ class CoarseGrainer {
   /// Same, into `raw` (its storage is reused: no allocation when called repeatedly).
   void moments(const ParticleSpans& particles, Moments& raw) const {
     particles.validate();
+    if constexpr (ValidatesParticles<F>) fields_.validate(particles);
     raw.points = grid_.size();
     raw.reference_velocity = reference_velocity(particles);
     raw.data.assign(grid_.size() * F::slots, 0.0);
@@ -240,6 +241,7 @@ class CoarseGrainer {
   /// all particles and periodic images.  Used for exact quadratures and spot checks.
   [[nodiscard]] Moments moments_at(const ParticleSpans& particles, std::span<const Point> points) const {
     particles.validate();
+    if constexpr (ValidatesParticles<F>) fields_.validate(particles);
     Moments raw(points.size(), reference_velocity(particles));
     const double c = params_.cutoff, c2 = c * c;
     for (std::size_t p = 0; p < particles.size(); ++p) {

@@ -25,6 +25,8 @@
 //                                       velocity, which keeps second moments free of cancellation
 //                                       error); policies without it get v_ref = 0, i.e. u = v.
 //     F::notes                        std::array<std::string_view, N> of extra CSV header lines.
+//     f.validate(ParticleSpans)       called (const) before every snapshot, after the spans'
+//                                       own checks: a policy holding per-particle data checks it.
 // Because every field is linear in φ, time averaging (sums of moments) works for every policy.
 //
 // Policies provided:
@@ -61,6 +63,8 @@
 #include <string_view>
 #include <type_traits>
 #include <vector>
+
+#include "granular/cg/particles.hpp"
 
 namespace granular::cg {
 
@@ -120,6 +124,12 @@ concept ShiftsReferenceVelocity =
     CoarseGrainingFields<F> && requires(std::span<double, F::slots> moments, const std::array<double, 3>& delta) {
       { F::shift_reference(moments, delta) } -> std::same_as<void>;
     };
+
+/// A fields policy that checks the particle set it is given (e.g. the length of its own data).
+template <class F>
+concept ValidatesParticles = CoarseGrainingFields<F> && requires(const F& policy, const ParticleSpans& particles) {
+  policy.validate(particles);
+};
 
 /// A fields policy with extra CSV header lines F::notes.
 template <class F>
