@@ -20,11 +20,13 @@ int main(int argc, char** argv) {
     std::size_t steps = 2000;
     int threads = 1;
     double dt = 2e-5, skin = 0.1;
+    bool profile = false;
     app.add_option("--state", state, "state file (header carries the contact parameters)")->check(CLI::ExistingFile);
     app.add_option("--steps", steps, "number of time steps")->check(CLI::PositiveNumber);
     app.add_option("--threads", threads, "OpenMP threads")->check(CLI::PositiveNumber);
     app.add_option("--dt", dt, "time step [sqrt(D/g)]")->check(CLI::PositiveNumber);
     app.add_option("--skin", skin, "Verlet skin [D]")->check(CLI::PositiveNumber);
+    app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");
     CLI11_PARSE(app, argc, argv);
 #ifdef _OPENMP
     omp_set_num_threads(threads);
@@ -36,7 +38,15 @@ int main(int argc, char** argv) {
         const std::size_t n = setup.state.particles.size();
         granular::ChuteSimulation sim(std::move(setup.state.particles),
                                       granular::ChuteBoundary(setup.length, setup.width, setup.angle), setup.materials,
-                                      granular::SimulationOptions{dt, 1, 50.0, threads}, granular::VerletList(skin));
+                                      [&] {
+                                          granular::SimulationOptions o;
+                                          o.time_step = dt;
+                                          o.threads = threads;
+                                          o.profile = profile;
+                                          return o;
+                                      }(),
+                                      granular::VerletList(skin));
+        sim.reset_profile();
         const std::size_t rebuilds0 = sim.neighbours().rebuild_count();
         const auto t0 = std::chrono::steady_clock::now();
         sim.run(steps);
@@ -49,6 +59,24 @@ int main(int argc, char** argv) {
                    sim.contact_count(), sim.wall_contact_count(), sim.pairs().size());
         fmt::print("neighbour-list rebuilds: {} (every {:.1f} steps)\n", sim.neighbours().rebuild_count() - rebuilds0,
                    static_cast<double>(steps) / static_cast<double>(std::max<std::size_t>(1, sim.neighbours().rebuild_count() - rebuilds0)));
+        if (profile) {
+            const granular::StepProfile& q = sim.profile();
+            const double per = 1e6 / static_cast<double>(q.steps);
+            fmt::print("profile (us per step, thread 0; {} rebuilds):\n", q.rebuilds);
+            const std::pair<const char*, double> rows[] = {
+                {"begin pass (kick, drift, wrap, rebuild test)", q.begin_pass},
+                {"spatial sort", q.sort},
+                {"neighbour rebuild (+ wall lists, chunks)", q.neighbour_build},
+                {"neighbour update without rebuild", q.neighbour_check},
+                {"pairs (touch test + contact kernel)", q.pairs},
+                {"wait for the other threads", q.pair_wait},
+                {"adding recorded pair forces", q.pair_records},
+                {"wall contacts", q.walls},
+                {"end pass (kick, check sums)", q.end_pass},
+                {"checks", q.checks}};
+            for (const auto& [name, t] : rows)
+                fmt::print("  {:<46} {:8.2f}  {:5.1f} %\n", name, t * per, 100.0 * t / q.total());
+        }
         fmt::print("time per step: {:.3f} us\n", 1e6 * s / static_cast<double>(steps));
         fmt::print("particle-steps/s: {:.4g}\n", static_cast<double>(n) * static_cast<double>(steps) / s);
     } catch (const std::exception& e) {

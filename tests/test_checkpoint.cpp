@@ -114,7 +114,7 @@ TEST_CASE("restart from a checkpoint file continues bit-identically", "[checkpoi
     c.hold_up = 3;
     auto a = make_sim(c);
     // until the grains have landed: many colliding, sliding and rolling contacts
-    while (a.contact_count() < 20 && a.time() < 10) a.run(1000);
+    while ((a.contact_count() < 20 || a.wall_contact_count() <= 5) && a.time() < 10) a.run(1000);
     REQUIRE(a.contact_count() >= 20);
     REQUIRE(a.wall_contact_count() > 5);
     const std::string dir = scratch("continue");

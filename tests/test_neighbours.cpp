@@ -97,6 +97,29 @@ TEST_CASE("linked cells and Verlet lists find exactly the all-pairs contacts", "
     }
 }
 
+TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread count and stencil", "[neighbour]") {
+    // half stencil (>= 3 cells on every periodic axis), exactly 3 cells on periodic axes (the
+    // wrap-around edge case of the half stencil), and the full-stencil fallback (1-2 cells)
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const Domain three{{0, 0, 0}, {6.0, 6.2, 6.4}, {true, true, true}};  // 3 cells of >= 2 r_max + skin = 2
+    const Domain tiny{{0, 0, 0}, {4.1, 4.2, 4.3}, {true, true, true}};  // 2 cells per axis
+    int seed = 11;
+    for (const Domain* d : {&chute, &three, &tiny}) {
+        const auto p = random_particles(300, *d, static_cast<std::uint64_t>(seed++), 8.0);
+        PairList ref;
+        AllPairs(0.6).update(p, *d, ref);
+        REQUIRE(ref.size() > 100);
+        for (int threads : {1, 2, 3}) {
+            CellGrid grid;
+            grid.set_threads(threads);
+            PairList cells;
+            grid.build_pairs(p, *d, 0.6, cells);
+            CHECK(cells.first == ref.first);  // the same rows in the same canonical order
+            CHECK(cells.second == ref.second);
+        }
+    }
+}
+
 TEST_CASE("periodic length shorter than two cutoffs is rejected", "[neighbour]") {
     const Domain d{{0, 0, 0}, {1.5, 9, 0}, {true, false, false}};
     const auto p = random_particles(10, d, 3, 4.0);

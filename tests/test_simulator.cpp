@@ -172,6 +172,19 @@ TEST_CASE("trajectory does not depend on the thread count", "[determinism][threa
     CHECK(a.particles().vz == b.particles().vz);
     CHECK(a.particles().wy == b.particles().wy);
     CHECK(a.pairs().history == b.pairs().history);
+    CHECK(a.wall_history() == b.wall_history());
+    // three threads from the settled state: other chunk boundaries, records crossing two
+    // chunk borders, and a restore across thread counts
+    SimulationOptions three{testing::settling_dt, 1, 50.0, 3};
+    auto c3 = make_chute_simulation(c, m, three);
+    c3.restore(a.particles(), a.pairs(), a.wall_history(), a.step_count(), a.time());
+    a.run(1500);
+    c3.run(1500);
+    CHECK(a.particles().x == c3.particles().x);
+    CHECK(a.particles().vx == c3.particles().vx);
+    CHECK(a.particles().wz == c3.particles().wz);
+    CHECK(a.particles().fz == c3.particles().fz);
+    CHECK(a.wall_history() == c3.wall_history());
 }
 
 TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[checks]") {

@@ -5,10 +5,14 @@
 //
 // One step: integrator.begin_step (positions to t+dt) -> boundary.wrap -> forces
 // (neighbour update, pair contacts, wall contacts, gravity) -> integrator.end_step ->
-// run-time checks (NaN/Inf, particle beyond a wall). Contact history lives in the PairList
-// (pairs) and in one array per wall (particle-wall contacts), both contiguous.
+// run-time checks (NaN/Inf, particle beyond a wall, overlaps, kinetic-energy blow-up).
+// Contact history lives in the PairList (pairs) and, per wall, in an array parallel to the
+// list of particles near that wall; both contiguous. With threads > 1 every per-particle
+// pass and the pair loop run in chunks over OpenMP threads, and the sums are done in one
+// fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -36,8 +40,8 @@ struct SimulationOptions {
     double time_step = 2.0e-5;          ///< dt [sqrt(D/g)], paper value
     int check_every = 1;                ///< run-time checks every this many steps (0: never)
     double time_step_safety = 50.0;     ///< dt must be <= t_c / this, t_c of the stiffest contact
-    /// OpenMP threads for the pair forces (1: single-pass serial loop). Results are
-    /// bit-identical for every thread count: each particle sums its pairs in pair order.
+    /// OpenMP threads for the step (1: serial). Results are bit-identical for every thread
+    /// count: each particle's forces are summed in one fixed order (see force_pass).
     int threads = 1;
     /// Largest allowed overlap relative to the smaller radius of a pair, delta / min(r_i, r_j);
     /// beyond it the time step is too large for the impact speeds (the run stops). At the
@@ -49,6 +53,29 @@ struct SimulationOptions {
     /// this keeps the pair loop cache-friendly. Arrays are reordered (also once at
     /// construction), ids are kept: find a particle by its id, not by its input position.
     std::size_t sort_every = 1000;
+    /// Time the phases of each step (Simulator::profile()); costs ~10 clock reads per step.
+    bool profile = false;
+};
+
+/// Wall-clock seconds per phase of the step, summed over `steps` steps. With threads, the
+/// phases are those of thread 0, whose timeline is the step's: pair_wait is its wait for
+/// the other threads at the barrier after the pairs (load imbalance).
+struct StepProfile {
+    double begin_pass = 0.0;       ///< integrator begin_step, wrap, rebuild test
+    double sort = 0.0;             ///< spatial sorts
+    double neighbour_check = 0.0;  ///< neighbour update without rebuild
+    double neighbour_build = 0.0;  ///< neighbour rebuilds, wall candidate lists, chunking
+    double pairs = 0.0;            ///< body forces, touch test and contact kernel over the pair list
+    double pair_wait = 0.0;        ///< threads: barrier after the pairs
+    double pair_records = 0.0;     ///< threads: adding the recorded pair forces
+    double walls = 0.0;            ///< wall contacts
+    double end_pass = 0.0;         ///< integrator end_step and check sums
+    double checks = 0.0;           ///< run-time checks (reductions, tests)
+    std::size_t steps = 0, rebuilds = 0;
+    [[nodiscard]] double total() const noexcept {
+        return begin_pass + sort + neighbour_check + neighbour_build + pairs + pair_wait + pair_records + walls +
+               end_pass + checks;
+    }
 };
 
 template <ContactModel Contact, NeighbourSearch Neighbours, Boundary Bound, Integrator Integ = VelocityVerlet>
@@ -73,7 +100,9 @@ public:
         require_range("kinetic_energy_growth", options_.kinetic_energy_growth, 1.0, bound::open,
                       std::numeric_limits<double>::infinity(), bound::open);
         validate_time_step(materials);
-        wall_history_.assign(boundary_.walls().size(), std::vector<Vec3>(p_.size()));
+        wall_candidates_.assign(boundary_.walls().size(), {});
+        wall_spring_.assign(boundary_.walls().size(), {});
+        if constexpr (requires { neighbours_.set_threads(options_.threads); }) neighbours_.set_threads(options_.threads);
         boundary_.wrap(p_);
         check_state();
         compute_forces();
@@ -82,15 +111,26 @@ public:
         previous_kinetic_energy_ = kinetic_energy();
     }
 
-    /// Advance one time step.
+    /// Advance one time step: integrator.begin_step and wrap (chunked over threads), forces
+    /// (neighbour update, pairs, walls), integrator.end_step and the run-time checks, the last
+    /// three fused per chunk of particles.
     void step() {
-        integrator_.begin_step(p_, options_.time_step);
-        boundary_.wrap(p_);
-        compute_forces();
-        integrator_.end_step(p_, options_.time_step);
+        const double dt = options_.time_step;
+        const double t0 = profile_now();
+        begin_step_pass(dt);
+        if (options_.profile) profile_.begin_pass += profile_now() - t0;
+        const bool check = options_.check_every > 0 && (step_ + 1) % static_cast<std::size_t>(options_.check_every) == 0;
+        constexpr bool fused = RangedIntegrator<Integ>;
+        compute_forces(fused, fused && check);
+        if constexpr (!fused) integrator_.end_step(p_, dt);
         ++step_;
-        time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
-        if (options_.check_every > 0 && step_ % static_cast<std::size_t>(options_.check_every) == 0) check_state();
+        time_ = static_cast<double>(step_) * dt + time_origin_;
+        if (check) {
+            const double t1 = profile_now();
+            check_state(fused);
+            if (options_.profile) profile_.checks += profile_now() - t1;
+        }
+        if (options_.profile) ++profile_.steps;
     }
     void run(std::size_t steps) {
         for (std::size_t s = 0; s < steps; ++s) step();
@@ -104,8 +144,14 @@ public:
     [[nodiscard]] const Neighbours& neighbours() const noexcept { return neighbours_; }
     [[nodiscard]] const PairList& pairs() const noexcept { return pairs_; }
     [[nodiscard]] PairList& pairs() noexcept { return pairs_; }
-    [[nodiscard]] const std::vector<std::vector<Vec3>>& wall_history() const noexcept { return wall_history_; }
-    [[nodiscard]] std::vector<std::vector<Vec3>>& wall_history() noexcept { return wall_history_; }
+    /// Particle-wall tangential springs, one array of N per wall (a dense copy: the simulator
+    /// keeps them only for the particles near each wall, in wall_candidates order).
+    [[nodiscard]] std::vector<std::vector<Vec3>> wall_history() const {
+        std::vector<std::vector<Vec3>> dense(wall_spring_.size(), std::vector<Vec3>(p_.size()));
+        for (std::size_t w = 0; w < wall_spring_.size(); ++w)
+            for (std::size_t q = 0; q < wall_spring_[w].size(); ++q) dense[w][wall_candidates_[w][q]] = wall_spring_[w][q];
+        return dense;
+    }
     [[nodiscard]] const ParameterTables<Contact>& tables() const noexcept { return tables_; }
     [[nodiscard]] double time() const noexcept { return time_; }
     [[nodiscard]] std::size_t step_count() const noexcept { return step_; }
@@ -113,6 +159,9 @@ public:
     /// Particle-particle contacts (overlap > 0) at the last force evaluation.
     [[nodiscard]] std::size_t contact_count() const noexcept { return contacts_; }
     [[nodiscard]] std::size_t wall_contact_count() const noexcept { return wall_contacts_; }
+    /// Time per phase of the steps since the last reset_profile() (with options.profile).
+    [[nodiscard]] const StepProfile& profile() const noexcept { return profile_; }
+    void reset_profile() noexcept { profile_ = StepProfile{}; }
     /// Smallest contact duration over the species pairs and walls present [sqrt(D/g)].
     [[nodiscard]] double shortest_contact_duration() const noexcept { return shortest_tc_; }
 
@@ -120,10 +169,12 @@ public:
     /// neighbour-search buffers and scratch arrays (capacities).
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
         std::size_t b = p_.memory_bytes() + pairs_.memory_bytes();
-        for (const auto& w : wall_history_) b += w.capacity() * sizeof(Vec3);
+        for (const auto& w : wall_spring_) b += w.capacity() * sizeof(Vec3);
         for (const auto& w : wall_candidates_) b += w.capacity() * sizeof(std::uint32_t);
-        b += (pair_force_.capacity() + pair_torque_.capacity()) * sizeof(Vec3);
-        b += (incidence_start_.capacity() + incidence_.capacity() + incidence_cursor_.capacity()) * sizeof(std::uint32_t);
+        for (const auto& c : scratch_)
+            b += (c.local.capacity() + c.remote.capacity()) * sizeof(SecondShare) + c.rows.capacity() * sizeof(RowShare) +
+                 c.checks.closest.capacity() * sizeof(double) + sizeof(ChunkScratch);
+        b += (chunk_.capacity() + pair_chunk_.capacity()) * sizeof(std::size_t);
         b += touching_.capacity() + was_touching_.capacity();
         if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
         return b;
@@ -166,17 +217,31 @@ public:
             throw parameter_error("restore: pair history and pair list differ in length");
         p_ = std::move(particles);
         pairs_ = std::move(pairs);
-        wall_history_ = std::move(wall_history);
+        // keep the non-zero springs; the candidate lists are rebuilt (carrying them) at the next step
+        for (std::size_t w = 0; w < wall_history.size(); ++w) {
+            wall_candidates_[w].clear();
+            wall_spring_[w].clear();
+            for (std::size_t i = 0; i < wall_history[w].size(); ++i)
+                if (!(wall_history[w][i] == Vec3{})) {
+                    wall_candidates_[w].push_back(static_cast<std::uint32_t>(i));
+                    wall_spring_[w].push_back(wall_history[w][i]);
+                }
+        }
+        wall_lists_current_ = false;
         set_clock(step, time);
         neighbours_.invalidate();
-        incidence_start_.clear();
-        wall_candidates_.clear();
+        chunk_.clear();
         was_touching_.clear();
         previous_kinetic_energy_ = kinetic_energy();
         check_state();
     }
 
 private:
+    [[nodiscard]] double profile_now() const noexcept {
+        if (!options_.profile) return 0.0;
+        return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    }
+
     void validate_time_step(const MaterialTable& m) {
         const int S = m.species_count();
         std::vector<double> min_mass(static_cast<std::size_t>(S), std::numeric_limits<double>::infinity());
@@ -212,40 +277,128 @@ private:
     static void set_body_force(double* __restrict f, const double* __restrict m, double g, std::size_t n) noexcept {
         for (std::size_t i = 0; i < n; ++i) f[i] = m[i] * g;
     }
+    /// F = m g and T = 0 for particles [b, e).
+    void body_forces(std::size_t b, std::size_t e) noexcept {
+        const Vec3 g = boundary_.gravity();
+        const std::size_t n = e - b;
+        set_body_force(p_.fx.data() + b, p_.mass.data() + b, g.x, n);
+        set_body_force(p_.fy.data() + b, p_.mass.data() + b, g.y, n);
+        set_body_force(p_.fz.data() + b, p_.mass.data() + b, g.z, n);
+        std::fill(p_.tx.begin() + static_cast<std::ptrdiff_t>(b), p_.tx.begin() + static_cast<std::ptrdiff_t>(e), 0.0);
+        std::fill(p_.ty.begin() + static_cast<std::ptrdiff_t>(b), p_.ty.begin() + static_cast<std::ptrdiff_t>(e), 0.0);
+        std::fill(p_.tz.begin() + static_cast<std::ptrdiff_t>(b), p_.tz.begin() + static_cast<std::ptrdiff_t>(e), 0.0);
+    }
+
+    /// Particles per cache block of the fused per-particle passes (~120 kB of arrays: L2).
+    static constexpr std::size_t block_size = 1024;
+
+    /// Run f(c) for chunks c = 0 .. chunks-1 on the option's threads (thread t takes c = t,
+    /// t + T, ...); one chunk runs inline. Results must not depend on which thread runs a chunk.
+    template <class F>
+    void for_chunks(std::size_t chunks, F&& f) {
+        if (chunks <= 1 || options_.threads == 1) {
+            for (std::size_t c = 0; c < chunks; ++c) f(c);
+            return;
+        }
+#pragma omp parallel num_threads(options_.threads)
+        {
+#ifdef _OPENMP
+            const auto tid = static_cast<std::size_t>(omp_get_thread_num());
+            const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+#else
+            const std::size_t tid = 0, nt = 1;
+#endif
+            for (std::size_t c = tid; c < chunks; c += nt) f(c);
+        }
+    }
+
+    /// integrator.begin_step, wrap and (for a RangedNeighbourSearch) the rebuild test, fused
+    /// per cache block, over the chunks of the force pass (each thread keeps its particles).
+    void begin_step_pass(double dt) {
+        if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
+            const std::size_t n = p_.size();
+            const auto T = static_cast<std::size_t>(options_.threads);
+            if (chunk_.size() != T + 1 || chunk_.back() != n) {
+                chunk_.resize(T + 1);
+                for (std::size_t c = 0; c <= T; ++c) chunk_[c] = n * c / T;
+            }
+            moved_.assign(T, 0);
+            const Domain domain = boundary_.domain();
+            for_chunks(T, [&](std::size_t c) {
+                const std::size_t b = chunk_[c], e = chunk_[c + 1];
+                bool moved = false;
+                for (std::size_t s = b; s < e; s += block_size) {
+                    const std::size_t f = std::min(e, s + block_size);
+                    integrator_.begin_step(p_, dt, s, f);
+                    boundary_.wrap(p_, s, f);
+                    if constexpr (RangedNeighbourSearch<Neighbours>)
+                        moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
+                }
+                moved_[c] = moved ? 1 : 0;
+            });
+            moved_known_ = RangedNeighbourSearch<Neighbours>;
+        } else {
+            integrator_.begin_step(p_, dt);
+            boundary_.wrap(p_);
+        }
+    }
 
     /// Spatial sort: permute the particles and everything indexed by particle, re-index the
-    /// pair list (its history follows by particle), and force a neighbour rebuild.
+    /// pair list (its history follows by particle) and the wall springs, and force a rebuild.
     void sort_particles() {
         const auto order = spatial_order(p_, boundary_.domain(), 2.0 * p_.max_radius());
         std::vector<std::size_t> new_of_old(order.size());
         for (std::size_t k = 0; k < order.size(); ++k) new_of_old[order[k]] = k;
         p_.permute(order);
-        for (auto& h : wall_history_) {
-            std::vector<Vec3> tmp(h.size());
-            for (std::size_t k = 0; k < order.size(); ++k) tmp[k] = h[order[k]];
-            h.swap(tmp);
+        for (std::size_t w = 0; w < wall_spring_.size(); ++w) {
+            std::vector<std::pair<std::uint32_t, Vec3>> kept;
+            for (std::size_t q = 0; q < wall_spring_[w].size(); ++q)
+                if (!(wall_spring_[w][q] == Vec3{}))
+                    kept.emplace_back(static_cast<std::uint32_t>(new_of_old[wall_candidates_[w][q]]), wall_spring_[w][q]);
+            std::sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+            wall_candidates_[w].clear();
+            wall_spring_[w].clear();
+            for (const auto& [i, h] : kept) { wall_candidates_[w].push_back(i); wall_spring_[w].push_back(h); }
         }
+        wall_lists_current_ = false;
         pairs_.remap(new_of_old);
         neighbours_.invalidate();
     }
 
-    void compute_forces() {
+    /// Forces and torques at the current positions. With end_step, the integrator's end_step
+    /// (and, with check, the check sums) run fused with the force pass, chunk by chunk.
+    void compute_forces(bool end_step = false, bool check = false) {
+        const double t0 = profile_now();
         if (options_.sort_every > 0 && step_ % options_.sort_every == 0 && step_ != last_sort_step_) {
             sort_particles();
             last_sort_step_ = step_;
         }
-        const std::size_t n = p_.size();
-        const Vec3 g = boundary_.gravity();
-        set_body_force(p_.fx.data(), p_.mass.data(), g.x, n);
-        set_body_force(p_.fy.data(), p_.mass.data(), g.y, n);
-        set_body_force(p_.fz.data(), p_.mass.data(), g.z, n);
-        std::fill(p_.tx.begin(), p_.tx.end(), 0.0);
-        std::fill(p_.ty.begin(), p_.ty.end(), 0.0);
-        std::fill(p_.tz.begin(), p_.tz.end(), 0.0);
         const Domain domain = boundary_.domain();
-        const bool rebuilt = neighbours_.update(p_, domain, pairs_);
-        dispatch_pair_forces(domain, rebuilt, std::make_integer_sequence<unsigned, 8>{});
-        wall_forces(rebuilt);
+        const double t1 = profile_now();
+        bool rebuilt = false;
+        if constexpr (RangedNeighbourSearch<Neighbours>) {
+            if (moved_known_) {
+                const bool moved = std::any_of(moved_.begin(), moved_.end(), [](std::uint8_t m) { return m != 0; });
+                rebuilt = neighbours_.update(p_, domain, pairs_, moved);
+            } else {
+                rebuilt = neighbours_.update(p_, domain, pairs_);
+            }
+        } else {
+            rebuilt = neighbours_.update(p_, domain, pairs_);
+        }
+        moved_known_ = false;
+        if (rebuilt || !wall_lists_current_) build_wall_candidates();
+        prepare_touch_flags(rebuilt);
+        if (rebuilt || chunk_.size() != static_cast<std::size_t>(options_.threads) + 1 || chunk_.back() != p_.size() ||
+            pair_chunk_.back() != pairs_.size())
+            build_chunks();
+        if (options_.profile) {
+            const double t2 = profile_now();
+            profile_.sort += t1 - t0;
+            (rebuilt ? profile_.neighbour_build : profile_.neighbour_check) += t2 - t1;
+            profile_.rebuilds += rebuilt ? 1 : 0;
+        }
+        dispatch_force_pass(domain, end_step, check, std::make_integer_sequence<unsigned, 8>{});
     }
 
     /// Everything the per-pair kernel reads, gathered once per force evaluation.
@@ -333,159 +486,286 @@ private:
         }
     }
 
-    // Threaded pair contacts in two passes so that threads never write to the same particle and
-    // the result does not depend on the thread count: (1) each pair's force and n x F_t into
-    // arrays parallel to the list; (2) each particle sums its pairs in increasing pair order
-    // (the order a serial loop over pairs would use), through an incidence list rebuilt with
-    // the neighbour list.
-    template <unsigned Periodic>
-    void pair_forces(const Domain& domain, bool rebuilt) {
-        if (rebuilt || incidence_.size() != 2 * pairs_.size() || incidence_start_.size() != p_.size() + 1)
-            build_incidence();
-        prepare_touch_flags(rebuilt);
-        const PairView v = pair_view(domain);
-        const std::size_t np = pairs_.size();
-        pair_force_.resize(np);
-        pair_torque_.resize(np);
-        Vec3* pf = pair_force_.data();
-        Vec3* pt = pair_torque_.data();
-        std::uint8_t* touching = touching_.data();
-        std::uint8_t* was = was_touching_.data();
-        std::size_t contacts = 0;
+    // ---- Pair forces: one fixed summation order, any number of threads -------------------
+    // The half list is ordered by `first` (rows). Each particle's force is summed as
+    //   F_i = m_i g + sum_{k: second[k] = i} (-f_k)  [increasing k]  + (sum_{k in row i} f_k)
+    // (the row sum starts from zero), torques alike. A serial pass over the rows gives exactly
+    // this order. The threaded pass splits the rows into chunks of whole rows; a thread
+    // computes its pairs once (history updated in place) and records the contributions to
+    // `second` particles and its row sums; after a barrier each thread adds, to its own
+    // particles, the records of earlier chunks, then its own, then its row sums: the same
+    // additions in the same order, so the trajectory does not depend on the thread count.
+
+    /// What pair k adds (negated) to its `second` particle j: f_k and r_j n x F_t.
+    struct SecondShare {
+        std::uint32_t j;
+        Vec3 force, torque;
+    };
+    /// Row sum of particle i: sum of f_k and of n x F_t over its touching pairs.
+    struct RowShare {
+        std::uint32_t i;
+        Vec3 force, n_cross_ft;
+    };
+    struct CheckSums {
+        double finite = 0.0, kinetic = 0.0;
+        std::vector<double> closest;  ///< per wall: smallest signed distance of a centre
+    };
+    /// Per chunk of particles: the records of the threaded pass and the chunk's reductions;
+    /// aligned to cache lines so that threads never write to the same line.
+    struct alignas(64) ChunkScratch {
+        std::vector<SecondShare> local, remote;  ///< second in this chunk / in a later chunk
+        std::vector<RowShare> rows;
+        std::size_t contacts = 0, wall_contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
-        [[maybe_unused]] const int nt = options_.threads;
-#pragma omp parallel num_threads(nt) reduction(+ : contacts) reduction(max : excess)
-        {
-#ifdef _OPENMP
-            const auto t = static_cast<std::size_t>(omp_get_thread_num());
-            const auto T = static_cast<std::size_t>(omp_get_num_threads());
-#else
-            const std::size_t t = 0, T = 1;
-#endif
-            const std::size_t begin = np * t / T, end = np * (t + 1) / T;
-            mark_touching<Periodic>(v, begin, end);
-            for (std::size_t k = begin; k < end; ++k) {
-                if (touching[k]) {
-                    pair_contact<Periodic>(v, k, pf[k], pt[k], excess);
-                    ++contacts;
-                } else {
-                    if (was[k]) v.history[k] = Vec3{};
-                    pf[k] = pt[k] = Vec3{};
-                }
-                was[k] = touching[k];
+        double wall_excess = -std::numeric_limits<double>::infinity();
+        CheckSums checks;
+    };
+
+    /// Chunks of whole rows with about equal work: a particle costs like 8 list pairs, a
+    /// touching pair (history != 0) like 24 more. Only the balance depends on this.
+    void build_chunks() {
+        const auto C = static_cast<std::size_t>(options_.threads);
+        const std::size_t n = p_.size(), np = pairs_.size();
+        chunk_.assign(C + 1, 0);
+        pair_chunk_.assign(C + 1, 0);
+        chunk_[C] = n;
+        pair_chunk_[C] = np;
+        scratch_.resize(C);
+        if (C > 1) {
+            const auto* first = pairs_.first.data();
+            auto row_cost = [&](std::size_t& k, std::size_t i) {
+                double c = 8.0;
+                for (; k < np && first[k] == i; ++k) c += was_touching_[k] ? 25.0 : 1.0;
+                return c;
+            };
+            double total = 0.0;
+            for (std::size_t i = 0, k = 0; i < n; ++i) total += row_cost(k, i);
+            double acc = 0.0;
+            std::size_t c = 1;
+            for (std::size_t i = 0, k = 0; i < n && c < C; ++i) {
+                acc += row_cost(k, i);
+                while (c < C && acc >= total * static_cast<double>(c) / static_cast<double>(C)) chunk_[c++] = i + 1;
             }
+            for (; c < C; ++c) chunk_[c] = n;
+            for (std::size_t q = 1; q < C; ++q)
+                pair_chunk_[q] = static_cast<std::size_t>(
+                    std::lower_bound(pairs_.first.begin(), pairs_.first.end(), chunk_[q]) - pairs_.first.begin());
+            const std::size_t reserve = np / (8 * C) + 64;
+            for (auto& s : scratch_) { s.local.reserve(reserve); s.rows.reserve(reserve); s.remote.reserve(reserve / 4); }
         }
-        contacts_ = contacts;
-        overlap_excess_ = excess;
-        const std::size_t n = p_.size();
-        const auto* start = incidence_start_.data();
-        const auto* inc = incidence_.data();
-        const auto* first = v.first;
-        const double* rad = v.radius;
-        double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
-        double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
-#pragma omp parallel for schedule(static) num_threads(nt)
-        for (std::size_t i = 0; i < n; ++i) {
-            double fxi = fx[i], fyi = fy[i], fzi = fz[i], txi = tx[i], tyi = ty[i], tzi = tz[i];
-            const double ri = rad[i];
-            for (auto q = start[i]; q < start[i + 1]; ++q) {
-                const std::size_t k = inc[q];
-                if (!touching[k]) continue;
-                if (first[k] == i) { fxi += pf[k].x; fyi += pf[k].y; fzi += pf[k].z; }
-                else { fxi -= pf[k].x; fyi -= pf[k].y; fzi -= pf[k].z; }
-                txi -= ri * pt[k].x; tyi -= ri * pt[k].y; tzi -= ri * pt[k].z;
-            }
-            fx[i] = fxi; fy[i] = fyi; fz[i] = fzi; tx[i] = txi; ty[i] = tyi; tz[i] = tzi;
-        }
+        for (auto& s : scratch_) s.checks.closest.assign(boundary_.walls().size(), 0.0);
     }
 
-    /// Serial pair contacts: mark, then one pass over the pairs scattering into both particles.
-    /// Sums each particle's contributions in increasing pair order, exactly as the threaded
-    /// version does, so both give bit-identical results.
-    template <unsigned Periodic>
-    void pair_forces_serial(const Domain& domain, bool rebuilt) {
-        prepare_touch_flags(rebuilt);
-        const PairView v = pair_view(domain);
-        const std::size_t np = pairs_.size();
-        mark_touching<Periodic>(v, 0, np);
+    /// The pairs of chunk c: mark touching, evaluate them, and either add the forces at once
+    /// (Buffered = false: one chunk, serial) or record them for the second pass.
+    template <unsigned Periodic, bool Buffered>
+    void pair_rows(const PairView& v, std::size_t c) noexcept {
+        const std::size_t kb = pair_chunk_[c], ke = pair_chunk_[c + 1], e = chunk_[c + 1];
+        ChunkScratch& s = scratch_[c];
+        if constexpr (Buffered) { s.local.clear(); s.remote.clear(); s.rows.clear(); }
+        mark_touching<Periodic>(v, kb, ke);
         const std::uint8_t* touching = touching_.data();
         std::uint8_t* was = was_touching_.data();
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
-        for (std::size_t k = 0; k < np; ++k) {
-            const bool touch = touching[k];
-            if (!touch) {
+        constexpr std::size_t none = std::numeric_limits<std::size_t>::max();
+        std::size_t row = none;
+        Vec3 row_f{}, row_t{};
+        auto flush = [&] {
+            if (row == none) return;
+            if constexpr (Buffered) {
+                s.rows.push_back({static_cast<std::uint32_t>(row), row_f, row_t});
+            } else {
+                const double ri = v.radius[row];
+                fx[row] += row_f.x; fy[row] += row_f.y; fz[row] += row_f.z;
+                tx[row] -= ri * row_t.x; ty[row] -= ri * row_t.y; tz[row] -= ri * row_t.z;
+            }
+        };
+        for (std::size_t k = kb; k < ke; ++k) {
+            if (!touching[k]) {
                 if (was[k]) { v.history[k] = Vec3{}; was[k] = 0; }
                 continue;
             }
             was[k] = 1;
+            const std::size_t i = v.first[k], j = v.second[k];
+            if (i != row) {
+                flush();
+                row = i;
+                row_f = row_t = Vec3{};
+            }
             Vec3 f, nxf;
             pair_contact<Periodic>(v, k, f, nxf, excess);
             ++contacts;
-            const std::size_t i = v.first[k], j = v.second[k];
-            const double ri = v.radius[i], rj = v.radius[j];
-            fx[i] += f.x; fy[i] += f.y; fz[i] += f.z;
-            fx[j] -= f.x; fy[j] -= f.y; fz[j] -= f.z;
-            tx[i] -= ri * nxf.x; ty[i] -= ri * nxf.y; tz[i] -= ri * nxf.z;
-            tx[j] -= rj * nxf.x; ty[j] -= rj * nxf.y; tz[j] -= rj * nxf.z;
+            const double rj = v.radius[j];
+            const Vec3 tj{rj * nxf.x, rj * nxf.y, rj * nxf.z};
+            if constexpr (Buffered) {
+                (j < e ? s.local : s.remote).push_back({static_cast<std::uint32_t>(j), f, tj});
+            } else {
+                fx[j] -= f.x; fy[j] -= f.y; fz[j] -= f.z;
+                tx[j] -= tj.x; ty[j] -= tj.y; tz[j] -= tj.z;
+            }
+            row_f += f;
+            row_t += nxf;
+        }
+        flush();
+        s.contacts = contacts;
+        s.excess = excess;
+    }
+
+    /// Second pass of the threaded pair loop for chunk c (see above).
+    void add_pair_records(std::size_t c) noexcept {
+        const std::size_t b = chunk_[c], e = chunk_[c + 1];
+        double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
+        double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
+        auto add = [&](const SecondShare& r) {
+            fx[r.j] -= r.force.x; fy[r.j] -= r.force.y; fz[r.j] -= r.force.z;
+            tx[r.j] -= r.torque.x; ty[r.j] -= r.torque.y; tz[r.j] -= r.torque.z;
+        };
+        for (std::size_t c2 = 0; c2 < c; ++c2)
+            for (const SecondShare& r : scratch_[c2].remote)
+                if (r.j >= b && r.j < e) add(r);
+        for (const SecondShare& r : scratch_[c].local) add(r);
+        const double* rad = p_.radius.data();
+        for (const RowShare& r : scratch_[c].rows) {
+            const std::size_t i = r.i;
+            fx[i] += r.force.x; fy[i] += r.force.y; fz[i] += r.force.z;
+            tx[i] -= rad[i] * r.n_cross_ft.x; ty[i] -= rad[i] * r.n_cross_ft.y; tz[i] -= rad[i] * r.n_cross_ft.z;
+        }
+    }
+
+    /// integrator.end_step and the check sums for chunk c, cache-blocked.
+    void finish_chunk(std::size_t c, bool check) noexcept {
+        if constexpr (RangedIntegrator<Integ>) {
+            const std::size_t b = chunk_[c], e = chunk_[c + 1];
+            CheckSums& sums = scratch_[c].checks;
+            if (check) reset_check_sums(sums);
+            for (std::size_t s = b; s < e; s += block_size) {
+                const std::size_t f = std::min(e, s + block_size);
+                integrator_.end_step(p_, options_.time_step, s, f);
+                if (check) add_check_sums(s, f, sums);
+            }
+        }
+    }
+
+    /// The whole force pass (and, with end_step, the end of the step) over the chunks.
+    template <unsigned Periodic>
+    void force_pass(const Domain& domain, bool end_step, bool check) {
+        const PairView v = pair_view(domain);
+        const std::size_t C = chunk_.size() - 1;
+        const bool prof = options_.profile;
+        if (C == 1) {
+            const double t0 = profile_now();
+            body_forces(0, p_.size());
+            pair_rows<Periodic, false>(v, 0);
+            const double t1 = profile_now();
+            wall_forces(0);
+            const double t2 = profile_now();
+            if (end_step) finish_chunk(0, check);
+            if (prof) {
+                profile_.pairs += t1 - t0;
+                profile_.walls += t2 - t1;
+                profile_.end_pass += profile_now() - t2;
+            }
+        } else {
+#pragma omp parallel num_threads(options_.threads)
+            {
+#ifdef _OPENMP
+                const auto tid = static_cast<std::size_t>(omp_get_thread_num());
+                const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+#else
+                const std::size_t tid = 0, nt = 1;
+#endif
+                // the profile follows thread 0 (its timeline is the wall-clock time)
+                const bool timed = prof && tid == 0;
+                const double t0 = timed ? profile_now() : 0.0;
+                for (std::size_t c = tid; c < C; c += nt) {
+                    body_forces(chunk_[c], chunk_[c + 1]);
+                    pair_rows<Periodic, true>(v, c);
+                }
+                const double t1 = timed ? profile_now() : 0.0;
+#pragma omp barrier
+                const double t2 = timed ? profile_now() : 0.0;
+                double t3 = t2, t4 = t2, t5 = t2;
+                for (std::size_t c = tid; c < C; c += nt) {
+                    const double a = timed ? profile_now() : 0.0;
+                    add_pair_records(c);
+                    const double b = timed ? profile_now() : 0.0;
+                    wall_forces(c);
+                    const double d = timed ? profile_now() : 0.0;
+                    if (end_step) finish_chunk(c, check);
+                    const double e = timed ? profile_now() : 0.0;
+                    t3 += b - a;
+                    t4 += d - b;
+                    t5 += e - d;
+                }
+                if (timed) {
+                    profile_.pairs += t1 - t0;
+                    profile_.pair_wait += t2 - t1;
+                    profile_.pair_records += t3 - t2;
+                    profile_.walls += t4 - t2;
+                    profile_.end_pass += t5 - t2;
+                }
+            }
+        }
+        std::size_t contacts = 0, wall_contacts = 0;
+        double excess = -std::numeric_limits<double>::infinity(), wall_excess = excess;
+        for (const ChunkScratch& s : scratch_) {
+            contacts += s.contacts;
+            wall_contacts += s.wall_contacts;
+            excess = std::max(excess, s.excess);
+            wall_excess = std::max(wall_excess, s.wall_excess);
         }
         contacts_ = contacts;
+        wall_contacts_ = wall_contacts;
         overlap_excess_ = excess;
+        wall_overlap_excess_ = wall_excess;
     }
 
-    /// Run the pair loop compiled for this domain's periodic axes.
+    /// Run the force pass compiled for this domain's periodic axes.
     template <unsigned... Masks>
-    void dispatch_pair_forces(const Domain& domain, bool rebuilt, std::integer_sequence<unsigned, Masks...>) {
+    void dispatch_force_pass(const Domain& domain, bool end_step, bool check, std::integer_sequence<unsigned, Masks...>) {
         const unsigned mask = periodic_mask(domain);
-        const bool threaded = options_.threads > 1;
-        (void)((mask == Masks && (threaded ? pair_forces<Masks>(domain, rebuilt) : pair_forces_serial<Masks>(domain, rebuilt),
-                                  true)) || ...);
-    }
-
-    /// For each particle, the pairs it belongs to, in increasing pair index (counting sort).
-    void build_incidence() {
-        const std::size_t n = p_.size(), np = pairs_.size();
-        incidence_start_.assign(n + 1, 0);
-        for (std::size_t k = 0; k < np; ++k) {
-            ++incidence_start_[pairs_.first[k] + 1];
-            ++incidence_start_[pairs_.second[k] + 1];
-        }
-        for (std::size_t i = 0; i < n; ++i) incidence_start_[i + 1] += incidence_start_[i];
-        incidence_.resize(2 * np);
-        incidence_cursor_.assign(incidence_start_.begin(), incidence_start_.end() - 1);
-        for (std::size_t k = 0; k < np; ++k) {
-            incidence_[incidence_cursor_[pairs_.first[k]]++] = static_cast<std::uint32_t>(k);
-            incidence_[incidence_cursor_[pairs_.second[k]]++] = static_cast<std::uint32_t>(k);
-        }
+        (void)((mask == Masks && (force_pass<Masks>(domain, end_step, check), true)) || ...);
     }
 
     /// Particles that can touch each wall until the next neighbour rebuild: those within
     /// r + skin of it at the rebuild (between rebuilds no particle moves more than skin/2).
-    /// The others cannot be in contact, so their wall history is zeroed here once.
+    /// Their springs are kept in a list parallel to the candidates, carried from the last
+    /// list by particle index (both sorted); every other particle's wall spring is zero.
     void build_wall_candidates() {
         const auto walls = boundary_.walls();
         const double skin = neighbours_.skin();
         const std::size_t n = p_.size();
         wall_candidates_.resize(walls.size());
+        wall_spring_.resize(walls.size());
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
             const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
-            auto& list = wall_candidates_[w];
-            list.clear();
+            std::vector<std::uint32_t> list;
+            std::vector<Vec3> spring;
+            list.reserve(wall_candidates_[w].size() + 16);
+            spring.reserve(wall_candidates_[w].size() + 16);
+            const auto& old_list = wall_candidates_[w];
+            const auto& old_spring = wall_spring_[w];
+            std::size_t q = 0;
             for (std::size_t i = 0; i < n; ++i) {
-                if (wall.direction * (coord[i] - wall.position) < p_.radius[i] + skin)
-                    list.push_back(static_cast<std::uint32_t>(i));
-                else
-                    wall_history_[w][i] = Vec3{};
+                if (!(wall.direction * (coord[i] - wall.position) < p_.radius[i] + skin)) continue;
+                while (q < old_list.size() && old_list[q] < i) ++q;
+                list.push_back(static_cast<std::uint32_t>(i));
+                spring.push_back(q < old_list.size() && old_list[q] == i ? old_spring[q] : Vec3{});
             }
+            wall_candidates_[w].swap(list);
+            wall_spring_[w].swap(spring);
         }
+        wall_lists_current_ = true;
     }
 
-    void wall_forces(bool rebuilt) {
+    /// Wall contacts of the particles of chunk c (each wall's candidates in that chunk).
+    void wall_forces(std::size_t c) noexcept {
         const auto walls = boundary_.walls();
-        if (rebuilt || wall_candidates_.size() != walls.size()) build_wall_candidates();
+        const std::size_t b = chunk_[c], e = chunk_[c + 1];
         const double dt = options_.time_step;
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
@@ -495,12 +775,15 @@ private:
             const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
             Vec3 nrm{};
             (wall.axis == 0 ? nrm.x : wall.axis == 1 ? nrm.y : nrm.z) = wall.direction;
-            Vec3* hist = wall_history_[w].data();
-            for (const std::uint32_t i : wall_candidates_[w]) {
+            const auto& list = wall_candidates_[w];
+            Vec3* hist = wall_spring_[w].data();
+            auto q = static_cast<std::size_t>(std::lower_bound(list.begin(), list.end(), b) - list.begin());
+            for (; q < list.size() && list[q] < e; ++q) {
+                const std::size_t i = list[q];
                 const double dist = wall.direction * (coord[i] - wall.position);
                 const double r = p_.radius[i];
                 if (dist >= r) {
-                    hist[i] = Vec3{};
+                    hist[q] = Vec3{};
                     continue;
                 }
                 ++contacts;
@@ -508,25 +791,64 @@ private:
                 const ContactKinematics kin{nrm, r - dist, vrel, std::sqrt(p_.mass[i])};
                 excess = std::max(excess, kin.overlap - frac * r);
                 const ContactForce f = Contact::evaluate(tables_.wall[static_cast<std::size_t>(p_.species[i])], kin,
-                                                         hist[i], dt);
+                                                         hist[q], dt);
                 p_.fx[i] += f.force.x; p_.fy[i] += f.force.y; p_.fz[i] += f.force.z;
                 const Vec3 nxf = cross(nrm, f.tangential);
                 p_.tx[i] -= r * nxf.x; p_.ty[i] -= r * nxf.y; p_.tz[i] -= r * nxf.z;
             }
         }
-        wall_contacts_ = contacts;
-        wall_overlap_excess_ = excess;
+        scratch_[c].wall_contacts = contacts;
+        scratch_[c].wall_excess = excess;
     }
 
-    /// NaN/Inf, escape, overlap and kinetic-energy checks in one pass over the particles
-    /// (plus one min-reduction per wall); throws simulation_error naming particle, step and time.
-    void check_state() {
-        const std::size_t n = p_.size();
+    void reset_check_sums(CheckSums& s) const {
+        s.finite = s.kinetic = 0.0;
+        s.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
+    }
+    /// Sums for the checks over particles [b, e): a finiteness sum of positions and angular
+    /// velocities, 2 x kinetic energy, and per wall the smallest signed distance of a centre.
+    void add_check_sums(std::size_t b, std::size_t e, CheckSums& s) const noexcept {
         double sum = 0.0, ke = 0.0;
+        const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data(), *m = p_.mass.data();
+        const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
+        const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
 #pragma omp simd reduction(+ : sum, ke)
-        for (std::size_t i = 0; i < n; ++i) {
-            sum += p_.x[i] + p_.y[i] + p_.z[i] + p_.wx[i] + p_.wy[i] + p_.wz[i];
-            ke += p_.mass[i] * (p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i] + p_.vz[i] * p_.vz[i]);
+        for (std::size_t i = b; i < e; ++i) {
+            sum += x[i] + y[i] + z[i] + wx[i] + wy[i] + wz[i];
+            ke += m[i] * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
+        }
+        s.finite += sum;
+        s.kinetic += ke;
+        const auto walls = boundary_.walls();
+        for (std::size_t w = 0; w < walls.size(); ++w) {
+            const Wall& wall = walls[w];
+            const double* c = wall.axis == 0 ? x : wall.axis == 1 ? y : z;
+            double closest = s.closest[w];
+            const double dir = wall.direction, pos = wall.position;
+#pragma omp simd reduction(min : closest)
+            for (std::size_t i = b; i < e; ++i) closest = std::min(closest, dir * (c[i] - pos));
+            s.closest[w] = closest;
+        }
+    }
+
+    /// NaN/Inf, escape, overlap and kinetic-energy checks; throws simulation_error naming
+    /// particle, step and time. The sums come from the fused end-of-step pass (sums_ready) or
+    /// are computed here. Slow paths (finding the culprit) run only on failure.
+    void check_state(bool sums_ready = false) {
+        const std::size_t n = p_.size();
+        if (!sums_ready || scratch_.empty()) {
+            if (scratch_.empty()) scratch_.resize(1);
+            for (auto& c : scratch_) reset_check_sums(c.checks);
+            add_check_sums(0, n, scratch_[0].checks);
+        }
+        double sum = 0.0, ke = 0.0;
+        std::vector<double>& closest = closest_scratch_;
+        closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
+        for (const ChunkScratch& c : scratch_) {
+            sum += c.checks.finite;
+            ke += c.checks.kinetic;
+            for (std::size_t w = 0; w < closest.size() && w < c.checks.closest.size(); ++w)
+                closest[w] = std::min(closest[w], c.checks.closest[w]);
         }
         ke *= 0.5;
         if (!std::isfinite(sum) || !std::isfinite(ke)) {
@@ -540,13 +862,10 @@ private:
                         p_.id[i], i, step_, time_, p_.x[i], p_.y[i], p_.z[i], p_.vx[i], p_.vy[i], p_.vz[i]));
             }
         }
-        for (const Wall& wall : boundary_.walls()) {
+        for (std::size_t w = 0; w < closest.size(); ++w) {
+            const Wall& wall = boundary_.walls()[w];
             const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
-            double closest = std::numeric_limits<double>::infinity();
-            const double* c = coord.data();
-#pragma omp simd reduction(min : closest)
-            for (std::size_t i = 0; i < n; ++i) closest = std::min(closest, wall.direction * (c[i] - wall.position));
-            if (closest >= 0.0) continue;
+            if (closest[w] >= 0.0) continue;
             for (std::size_t i = 0; i < n; ++i)
                 if (wall.direction * (coord[i] - wall.position) < 0.0)
                     throw simulation_error(fmt::format(
@@ -626,12 +945,17 @@ private:
     Neighbours neighbours_;
     Integ integrator_;
     PairList pairs_;
-    std::vector<std::vector<Vec3>> wall_history_;
-    std::vector<Vec3> pair_force_, pair_torque_;
-    std::vector<std::vector<std::uint32_t>> wall_candidates_;
+    std::vector<std::vector<std::uint32_t>> wall_candidates_;  ///< per wall, sorted particle indices
+    std::vector<std::vector<Vec3>> wall_spring_;               ///< per wall, parallel to the candidates
+    bool wall_lists_current_ = false;
     std::vector<std::uint8_t> touching_, was_touching_;
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
-    std::vector<std::uint32_t> incidence_start_, incidence_, incidence_cursor_;
+    std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
+    std::vector<ChunkScratch> scratch_;            ///< one per chunk
+    std::vector<double> closest_scratch_;
+    std::vector<std::uint8_t> moved_;  ///< per chunk: some particle moved beyond skin/2 (begin pass)
+    bool moved_known_ = false;         ///< moved_ is valid for the coming force evaluation
+    StepProfile profile_;
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;
     std::size_t contacts_ = 0, wall_contacts_ = 0;

@@ -4,6 +4,7 @@
 // theta: gravity g (sin theta, 0, -cos theta) in the frame of the cell (x downslope, z normal).
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <numbers>
 #include <span>
 
@@ -34,11 +35,13 @@ public:
     }
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return walls_; }
     /// Positions move less than L per step, so one compare-and-add per side suffices.
-    void wrap(ParticleData& p) const noexcept {
+    void wrap(ParticleData& p) const noexcept { wrap(p, 0, p.size()); }
+    void wrap(ParticleData& p, std::size_t b, std::size_t e) const noexcept {
         const double L = length_;
-        for (auto& x : p.x) {
-            x += x < 0.0 ? L : 0.0;
-            x -= x >= L ? L : 0.0;
+        double* x = p.x.data();
+        for (std::size_t i = b; i < e; ++i) {
+            x[i] += x[i] < 0.0 ? L : 0.0;
+            x[i] -= x[i] >= L ? L : 0.0;
         }
     }
 
@@ -65,10 +68,13 @@ public:
     [[nodiscard]] Domain domain() const noexcept { return Domain{{0, 0, 0}, {l_.x, l_.y, l_.z}, {true, true, true}}; }
     [[nodiscard]] Vec3 gravity() const noexcept { return g_; }
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return {}; }
-    void wrap(ParticleData& p) const noexcept {
-        for (auto& v : p.x) v -= l_.x * std::floor(v / l_.x);
-        for (auto& v : p.y) v -= l_.y * std::floor(v / l_.y);
-        for (auto& v : p.z) v -= l_.z * std::floor(v / l_.z);
+    void wrap(ParticleData& p) const noexcept { wrap(p, 0, p.size()); }
+    void wrap(ParticleData& p, std::size_t b, std::size_t e) const noexcept {
+        for (std::size_t i = b; i < e; ++i) {
+            p.x[i] -= l_.x * std::floor(p.x[i] / l_.x);
+            p.y[i] -= l_.y * std::floor(p.y[i] / l_.y);
+            p.z[i] -= l_.z * std::floor(p.z[i] / l_.z);
+        }
     }
 
 private:
@@ -87,14 +93,15 @@ public:
     [[nodiscard]] Vec3 gravity() const noexcept { return g_; }
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return {&floor_, 1}; }
     void wrap(ParticleData&) const noexcept {}
+    void wrap(ParticleData&, std::size_t, std::size_t) const noexcept {}
 
 private:
     Vec3 g_;
     Wall floor_{2, 0.0, +1.0, "floor z = 0"};
 };
 
-static_assert(Boundary<ChuteBoundary>);
-static_assert(Boundary<PeriodicBox>);
-static_assert(Boundary<FloorBoundary>);
+static_assert(RangedBoundary<ChuteBoundary>);
+static_assert(RangedBoundary<PeriodicBox>);
+static_assert(RangedBoundary<FloorBoundary>);
 
 } // namespace granular

@@ -4,6 +4,7 @@
 // walls, and wraps positions on periodic axes. Wall contacts are evaluated by the simulator
 // with the same contact model as pairs (wall of infinite mass, at rest).
 #include <concepts>
+#include <cstddef>
 #include <span>
 
 #include "granular/domain.hpp"
@@ -27,6 +28,13 @@ concept Boundary = requires(const B& cb, ParticleData& p) {
     { cb.gravity() } -> std::convertible_to<Vec3>;
     { cb.walls() } -> std::convertible_to<std::span<const Wall>>;
     cb.wrap(p);
+};
+
+/// A boundary that can also wrap a sub-range [begin, end) of the particles (for the
+/// simulator's parallel, cache-blocked passes); optional.
+template <class B>
+concept RangedBoundary = Boundary<B> && requires(const B& cb, ParticleData& p, std::size_t b, std::size_t e) {
+    cb.wrap(p, b, e);
 };
 
 } // namespace granular

@@ -7,6 +7,7 @@
 // evaluated with the velocities available after begin_step (for velocity Verlet, the
 // half-step velocities v(t + dt/2), as in LAMMPS fix nve/sphere).
 #include <concepts>
+#include <cstddef>
 
 #include "granular/particles.hpp"
 
@@ -19,40 +20,56 @@ concept Integrator = requires(I& i, ParticleData& p, double dt) {
     { I::order } -> std::convertible_to<int>;
 };
 
+/// An integrator that can also advance a sub-range [begin, end) of the particles, so the
+/// simulator can run it over chunks in parallel (and cache-blocked); optional.
+template <class I>
+concept RangedIntegrator = Integrator<I> && requires(I& i, ParticleData& p, double dt, std::size_t b, std::size_t e) {
+    i.begin_step(p, dt, b, e);
+    i.end_step(p, dt, b, e);
+};
+
 namespace detail {
 // The arrays are distinct vectors; __restrict tells the compiler so, and the loops vectorise.
 inline void kick_one(double* __restrict v, const double* __restrict f, const double* __restrict inv, double h,
                      std::size_t n) noexcept {
     for (std::size_t i = 0; i < n; ++i) v[i] += h * inv[i] * f[i];
 }
-inline void kick(ParticleData& p, double h) noexcept {
-    const std::size_t n = p.size();
-    kick_one(p.vx.data(), p.fx.data(), p.inv_mass.data(), h, n);
-    kick_one(p.vy.data(), p.fy.data(), p.inv_mass.data(), h, n);
-    kick_one(p.vz.data(), p.fz.data(), p.inv_mass.data(), h, n);
-    kick_one(p.wx.data(), p.tx.data(), p.inv_inertia.data(), h, n);
-    kick_one(p.wy.data(), p.ty.data(), p.inv_inertia.data(), h, n);
-    kick_one(p.wz.data(), p.tz.data(), p.inv_inertia.data(), h, n);
+/// v += h F / m and w += h T / I for particles [b, e).
+inline void kick(ParticleData& p, double h, std::size_t b, std::size_t e) noexcept {
+    const std::size_t n = e - b;
+    kick_one(p.vx.data() + b, p.fx.data() + b, p.inv_mass.data() + b, h, n);
+    kick_one(p.vy.data() + b, p.fy.data() + b, p.inv_mass.data() + b, h, n);
+    kick_one(p.vz.data() + b, p.fz.data() + b, p.inv_mass.data() + b, h, n);
+    kick_one(p.wx.data() + b, p.tx.data() + b, p.inv_inertia.data() + b, h, n);
+    kick_one(p.wy.data() + b, p.ty.data() + b, p.inv_inertia.data() + b, h, n);
+    kick_one(p.wz.data() + b, p.tz.data() + b, p.inv_inertia.data() + b, h, n);
 }
+inline void kick(ParticleData& p, double h) noexcept { kick(p, h, 0, p.size()); }
 inline void drift_one(double* __restrict x, const double* __restrict v, double h, std::size_t n) noexcept {
     for (std::size_t i = 0; i < n; ++i) x[i] += h * v[i];
 }
-inline void drift(ParticleData& p, double h) noexcept {
-    const std::size_t n = p.size();
-    drift_one(p.x.data(), p.vx.data(), h, n);
-    drift_one(p.y.data(), p.vy.data(), h, n);
-    drift_one(p.z.data(), p.vz.data(), h, n);
+/// x += h v for particles [b, e).
+inline void drift(ParticleData& p, double h, std::size_t b, std::size_t e) noexcept {
+    const std::size_t n = e - b;
+    drift_one(p.x.data() + b, p.vx.data() + b, h, n);
+    drift_one(p.y.data() + b, p.vy.data() + b, h, n);
+    drift_one(p.z.data() + b, p.vz.data() + b, h, n);
 }
+inline void drift(ParticleData& p, double h) noexcept { drift(p, h, 0, p.size()); }
 } // namespace detail
 
 /// Velocity Verlet (kick-drift-kick), second order for conservative forces.
 struct VelocityVerlet {
     static constexpr int order = 2;
-    void begin_step(ParticleData& p, double dt) const noexcept {
-        detail::kick(p, 0.5 * dt);
-        detail::drift(p, dt);
+    void begin_step(ParticleData& p, double dt) const noexcept { begin_step(p, dt, 0, p.size()); }
+    void end_step(ParticleData& p, double dt) const noexcept { end_step(p, dt, 0, p.size()); }
+    void begin_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
+        detail::kick(p, 0.5 * dt, b, e);
+        detail::drift(p, dt, b, e);
     }
-    void end_step(ParticleData& p, double dt) const noexcept { detail::kick(p, 0.5 * dt); }
+    void end_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
+        detail::kick(p, 0.5 * dt, b, e);
+    }
 };
 
 /// Symplectic (semi-implicit) Euler: x += dt v, then v += dt F(x)/m. First order.
@@ -60,9 +77,15 @@ struct SymplecticEuler {
     static constexpr int order = 1;
     void begin_step(ParticleData& p, double dt) const noexcept { detail::drift(p, dt); }
     void end_step(ParticleData& p, double dt) const noexcept { detail::kick(p, dt); }
+    void begin_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
+        detail::drift(p, dt, b, e);
+    }
+    void end_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
+        detail::kick(p, dt, b, e);
+    }
 };
 
-static_assert(Integrator<VelocityVerlet>);
-static_assert(Integrator<SymplecticEuler>);
+static_assert(RangedIntegrator<VelocityVerlet>);
+static_assert(RangedIntegrator<SymplecticEuler>);
 
 } // namespace granular

@@ -7,7 +7,12 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <utility>
 #include <vector>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include "granular/domain.hpp"
 #include "granular/error.hpp"
@@ -19,10 +24,13 @@ namespace granular {
 class CellGrid {
 public:
     /// Build the half pair list of all pairs with |x_i - x_j| < r_i + r_j + skin.
+    /// Cells are visited in slabs of constant z, in parallel with set_threads(T) > 1; each
+    /// cell's 27 neighbours are found once per cell. The pairs are then counting-sorted by
+    /// `first` and each row sorted by `second`, so the list is the same for any thread count.
     void build_pairs(const ParticleData& p, const Domain& d, double skin, PairList& list) {
+        using index = PairList::index_type;
         const std::size_t n = p.size();
-        std::vector<PairList::index_type> f, s;
-        if (n == 0) { list.assign(std::move(f), std::move(s), 0); return; }
+        if (n == 0) { list.assign({}, {}, 0); return; }
         const double cutoff = 2.0 * p.max_radius() + skin;
         const auto L = d.periods();
         const auto inv = d.inverse_periods();
@@ -33,52 +41,169 @@ public:
                     a, d.length(a), 2.0 * cutoff));
         setup_grid(p, d, cutoff);
         bin(p);
-        // unique neighbour cells of each cell (handles grids of 1 or 2 cells on periodic axes)
-        const std::size_t expected = list.size() + list.size() / 8 + 64;  // last list + 12 %
-        f.reserve(expected);
-        s.reserve(expected);
-        std::array<std::size_t, 27> nb{};
-        for (std::size_t i = 0; i < n; ++i) {
-            const std::size_t ci = cell_of_[i];
-            const int cx = static_cast<int>(ci % dims_[0]);
-            const int cy = static_cast<int>((ci / dims_[0]) % dims_[1]);
-            const int cz = static_cast<int>(ci / (dims_[0] * dims_[1]));
-            const std::size_t count = neighbour_cells(cx, cy, cz, nb);
-            const double xi = p.x[i], yi = p.y[i], zi = p.z[i], ri = p.radius[i] + skin;
-            const auto row_begin = static_cast<std::ptrdiff_t>(s.size());
-            for (std::size_t c = 0; c < count; ++c) {
-                for (std::size_t q = cell_start_[nb[c]]; q < cell_start_[nb[c] + 1]; ++q) {
-                    const std::size_t j = sorted_[q];
-                    if (j <= i) continue;
-                    const double dx = minimum_image(xi - p.x[j], L[0], inv[0]);
-                    const double dy = minimum_image(yi - p.y[j], L[1], inv[1]);
-                    const double dz = minimum_image(zi - p.z[j], L[2], inv[2]);
-                    const double rc = ri + p.radius[j];
-                    if (dx * dx + dy * dy + dz * dz < rc * rc) {
-                        f.push_back(static_cast<PairList::index_type>(i));
-                        s.push_back(static_cast<PairList::index_type>(j));
-                    }
-                }
+        // positions (wrapped into the period on periodic axes) and radii in cell order: the
+        // candidate loop reads them sequentially and needs one compare-and-add per image
+        packed_.resize(n);
+        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
+        for (std::size_t q = 0; q < n; ++q) {
+            const std::size_t i = sorted_[q];
+            double c[3];
+            for (int a = 0; a < 3; ++a) {
+                c[a] = (*coord[a])[i];
+                if (d.periodic[a]) c[a] -= L[a] * std::floor((c[a] - d.lower[a]) * inv[a]);
             }
-            // keep each row sorted by partner (deterministic, independent of the cell visit order)
-            std::sort(s.begin() + row_begin, s.end());
+            packed_[q] = {c[0], c[1], c[2], p.radius[i]};
         }
-        list.assign(std::move(f), std::move(s), n);
+        const std::size_t expected = list.size() + list.size() / 8 + 64;  // last list + 12 %
+        const auto T = static_cast<std::size_t>(threads_);
+        found_.resize(T);
+        for (auto& f : found_) { f.clear(); f.reserve(expected / T + 64); }
+        // half stencil (13 forward cells) unless a periodic axis has fewer than 3 cells
+        bool half = true;
+        for (int a = 0; a < 3; ++a) half = half && !(periodic_[a] && dims_[a] < 3);
+        const unsigned mask = (d.periodic[0] ? 1u : 0u) | (d.periodic[1] ? 2u : 0u) | (d.periodic[2] ? 4u : 0u);
+        dispatch_scan(half, mask, skin, L, std::make_integer_sequence<unsigned, 8>{});
+        // counting sort by first, then each row by second: a canonical order
+        std::vector<index> row(n + 1, 0);
+        std::size_t np = 0;
+        for (const auto& f : found_) {
+            np += f.size();
+            for (const auto& [i, j] : f) ++row[i + 1];
+        }
+        for (std::size_t i = 0; i < n; ++i) row[i + 1] += row[i];
+        std::vector<index> first(np), second(np);
+        for (const auto& f : found_)
+            for (const auto& [i, j] : f) second[row[i]++] = j;  // row[i] ends at the start of row i + 1
+        for (std::size_t i = n; i > 0; --i) row[i] = row[i - 1];
+        row[0] = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            std::fill(first.begin() + row[i], first.begin() + row[i + 1], static_cast<index>(i));
+            std::sort(second.begin() + row[i], second.begin() + row[i + 1]);
+        }
+        list.assign(std::move(first), std::move(second), n);
         // the bins are rebuilt from scratch each time: release them between builds
-        std::vector<std::size_t>().swap(sorted_);
-        std::vector<std::size_t>().swap(cursor_);
-        std::vector<std::size_t>().swap(cell_start_);
+        std::vector<index>().swap(sorted_);
+        std::vector<index>().swap(cursor_);
+        std::vector<index>().swap(cell_start_);
+        std::vector<index>().swap(cell_of_);
+        std::vector<Packed>().swap(packed_);
+        for (auto& f : found_) std::vector<std::pair<index, index>>().swap(f);  // NOLINT(cppcoreguidelines-slicing)
+    }
+
+    /// Threads of the candidate loop (the list does not depend on it).
+    void set_threads(int threads) {
+        require_range("threads", threads, 1, bound::closed, 1024, bound::closed);
+        threads_ = threads;
     }
 
     [[nodiscard]] std::array<std::size_t, 3> dims() const noexcept { return dims_; }
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
-        return (cell_of_.capacity() + cell_start_.capacity() + sorted_.capacity() + cursor_.capacity()) *
-               sizeof(std::size_t);
+        std::size_t b = (cell_of_.capacity() + cell_start_.capacity() + sorted_.capacity() + cursor_.capacity()) *
+                        sizeof(PairList::index_type) + packed_.capacity() * sizeof(Packed);
+        for (const auto& f : found_) b += f.capacity() * sizeof(f[0]);
+        return b;
     }
-    /// Cell index of each particle after the last build (for spatial sorting).
-    [[nodiscard]] const std::vector<std::size_t>& cell_of() const noexcept { return cell_of_; }
 
 private:
+    template <unsigned... Masks>
+    void dispatch_scan(bool half, unsigned mask, double skin, const std::array<double, 3>& L,
+                       std::integer_sequence<unsigned, Masks...>) {
+        (void)((mask == Masks && (half ? scan_all<true, Masks>(skin, L) : scan_all<false, Masks>(skin, L), true)) || ...);
+    }
+
+    /// All cells, slab by slab (z), over the threads; pairs found go to found_[thread].
+    template <bool Half, unsigned Periodic>
+    void scan_all(double skin, const std::array<double, 3>& L) {
+        const auto nslabs = static_cast<long long>(dims_[2]);
+        const auto T = static_cast<std::size_t>(threads_);
+        const std::array<double, 3> h{0.5 * L[0], 0.5 * L[1], 0.5 * L[2]};
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads_) if (threads_ > 1)
+        for (long long slab = 0; slab < nslabs; ++slab) {
+#ifdef _OPENMP
+            auto& out = found_[static_cast<std::size_t>(omp_get_thread_num()) % T];
+#else
+            auto& out = found_[0];
+#endif
+            scan_slab<Half, Periodic>(static_cast<int>(slab), skin, L, h, out);
+        }
+    }
+
+    /// Candidate pairs of the cells of one slab. Full stencil: particle q against the 27
+    /// neighbour cells, kept when j > i. Half stencil: against the rest of its own cell and
+    /// the 13 forward cells, so each pair of particles is tested once.
+    template <bool Half, unsigned Periodic>
+    void scan_slab(int cz, double skin, const std::array<double, 3>& L, const std::array<double, 3>& h,
+                   std::vector<std::pair<PairList::index_type, PairList::index_type>>& out) const {
+        using index = PairList::index_type;
+        std::array<std::size_t, 27> nb{};
+        std::array<std::pair<std::size_t, std::size_t>, 27> runs{};
+        const std::size_t slab = static_cast<std::size_t>(cz);
+        for (int cy = 0; cy < static_cast<int>(dims_[1]); ++cy)
+            for (int cx = 0; cx < static_cast<int>(dims_[0]); ++cx) {
+                const std::size_t c =
+                    static_cast<std::size_t>(cx) + dims_[0] * (static_cast<std::size_t>(cy) + dims_[1] * slab);
+                if (cell_start_[c] == cell_start_[c + 1]) continue;
+                // neighbour cells adjacent in x are adjacent in memory: merge them into runs
+                const std::size_t count = Half ? forward_cells(cx, cy, cz, nb) : neighbour_cells(cx, cy, cz, nb);
+                std::size_t nruns = 0;
+                for (std::size_t k = 0; k < count; ++k) {
+                    const std::size_t b = cell_start_[nb[k]], e = cell_start_[nb[k] + 1];
+                    if (b == e) continue;
+                    if (nruns > 0 && runs[nruns - 1].second == b) runs[nruns - 1].second = e;
+                    else runs[nruns++] = {b, e};
+                }
+                const std::size_t cell_end = cell_start_[c + 1];
+                for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
+                    const index i = sorted_[q];
+                    const Packed pi = packed_[q];
+                    const double ri = pi.r + skin;
+                    auto test = [&](std::size_t q2) {
+                        const index j = sorted_[q2];
+                        const Packed& pj = packed_[q2];
+                        const double dx = wrapped_difference<(Periodic & 1u) != 0>(pi.x - pj.x, L[0], h[0]);
+                        const double dy = wrapped_difference<(Periodic & 2u) != 0>(pi.y - pj.y, L[1], h[1]);
+                        const double dz = wrapped_difference<(Periodic & 4u) != 0>(pi.z - pj.z, L[2], h[2]);
+                        const double rc = ri + pj.r;
+                        const bool near = dx * dx + dy * dy + dz * dz < rc * rc;
+                        if constexpr (Half) {
+                            if (near) out.push_back(i < j ? std::pair{i, j} : std::pair{j, i});
+                        } else {
+                            // branch-free test: half of the candidates have j < i
+                            if ((j > i) & near) out.push_back({i, j});
+                        }
+                    };
+                    if constexpr (Half)
+                        for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
+                    for (std::size_t k = 0; k < nruns; ++k)
+                        for (std::size_t q2 = runs[k].first; q2 < runs[k].second; ++q2) test(q2);
+                }
+            }
+    }
+
+    /// The 13 forward neighbours of a cell ((dz, dy, dx) after (0, 0, 0) in lexicographic
+    /// order), in increasing (dz, dy, dx); only for grids with >= 3 cells on periodic axes.
+    std::size_t forward_cells(int cx, int cy, int cz, std::array<std::size_t, 27>& out) const {
+        std::size_t count = 0;
+        const int c[3] = {cx, cy, cz};
+        for (int dz = 0; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    if (dz == 0 && (dy < 0 || (dy == 0 && dx <= 0))) continue;
+                    const int off[3] = {dx, dy, dz};
+                    std::size_t idx[3];
+                    bool inside = true;
+                    for (int a = 0; a < 3; ++a) {
+                        const int dim = static_cast<int>(dims_[a]);
+                        int k = c[a] + off[a];
+                        if (periodic_[a]) k += k < 0 ? dim : (k >= dim ? -dim : 0);
+                        else if (k < 0 || k >= dim) inside = false;
+                        idx[a] = static_cast<std::size_t>(k);
+                    }
+                    if (inside) out[count++] = idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]);
+                }
+        return count;
+    }
+
     void setup_grid(const ParticleData& p, const Domain& d, double cutoff) {
         const std::size_t n = p.size();
         const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
@@ -124,13 +249,13 @@ private:
                 const auto k = static_cast<long long>(u);
                 idx[a] = static_cast<std::size_t>(std::clamp<long long>(k, 0, static_cast<long long>(dims_[a]) - 1));
             }
-            cell_of_[i] = idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]);
+            cell_of_[i] = static_cast<PairList::index_type>(idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]));
             ++cell_start_[cell_of_[i] + 1];
         }
         for (std::size_t c = 0; c < ncells_; ++c) cell_start_[c + 1] += cell_start_[c];
         sorted_.resize(n);
         cursor_.assign(cell_start_.begin(), cell_start_.end() - 1);
-        for (std::size_t i = 0; i < n; ++i) sorted_[cursor_[cell_of_[i]]++] = i;
+        for (std::size_t i = 0; i < n; ++i) sorted_[cursor_[cell_of_[i]]++] = static_cast<PairList::index_type>(i);
     }
 
     std::size_t neighbour_cells(int cx, int cy, int cz, std::array<std::size_t, 27>& out) const {
@@ -151,7 +276,7 @@ private:
                         const int dim = static_cast<int>(dims_[a]);
                         // small periodic grids (1 or 2 cells): visit each cell once, as absolute index
                         int k = (periodic_[a] && dim < 3) ? off[a] : c[a] + off[a];
-                        if (periodic_[a]) k = ((k % dim) + dim) % dim;
+                        if (periodic_[a] && dim >= 3) k += k < 0 ? dim : (k >= dim ? -dim : 0);
                         idx[a] = static_cast<std::size_t>(k);
                     }
                     out[count++] = idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]);
@@ -163,7 +288,15 @@ private:
     std::array<double, 3> origin_{}, extent_{}, inv_cell_{};
     std::array<bool, 3> periodic_{};
     std::size_t ncells_ = 1;
-    std::vector<std::size_t> cell_of_, cell_start_, sorted_, cursor_;
+    struct Packed {
+        double x, y, z, r;
+    };
+    int threads_ = 1;
+    std::vector<PairList::index_type> cell_of_, cell_start_, sorted_, cursor_;
+    std::vector<Packed> packed_;
+    /// Pairs found by one thread; a cache line of its own (no false sharing on push_back).
+    struct alignas(64) Found : std::vector<std::pair<PairList::index_type, PairList::index_type>> {};
+    std::vector<Found> found_;
 };
 
 } // namespace granular

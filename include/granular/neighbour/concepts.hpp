@@ -22,4 +22,14 @@ concept NeighbourSearch = requires(N& n, const N& cn, const ParticleData& p, con
     { cn.skin() } -> std::convertible_to<double>;
 };
 
+/// A neighbour search whose rebuild test can run over sub-ranges of the particles inside the
+/// simulator's own passes (fused, threaded); optional.
+template <class N>
+concept RangedNeighbourSearch =
+    NeighbourSearch<N> && requires(N& n, const N& cn, const ParticleData& p, const Domain& d, PairList& l,
+                                   std::size_t b, std::size_t e, bool moved) {
+        { cn.moved_beyond_half_skin(p, d, b, e) } -> std::same_as<bool>;
+        { n.update(p, d, l, moved) } -> std::same_as<bool>;
+    };
+
 } // namespace granular

@@ -16,6 +16,7 @@ public:
     void invalidate() noexcept {}
     [[nodiscard]] std::size_t rebuild_count() const noexcept { return rebuilds_; }
     [[nodiscard]] double skin() const noexcept { return 0.0; }
+    void set_threads(int threads) { grid_.set_threads(threads); }
 
 private:
     CellGrid grid_;
