@@ -1,6 +1,8 @@
 // Conservation laws and integrator order (issue 2).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+
 #include <cmath>
 #include <vector>
 
@@ -204,9 +206,12 @@ TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[ch
     }
     SECTION("grain driven into the floor") {
         auto sim = make_chute_simulation(c);
-        sim.particles().z[2] = 0.3 * sim.particles().radius[2];
+        // the lowest grain (nothing below it), pushed into the floor
+        auto& z = sim.particles().z;
+        const auto low = static_cast<std::size_t>(std::min_element(z.begin(), z.end()) - z.begin());
+        z[low] = 0.3 * sim.particles().radius[low];
         CHECK_THROWS_WITH(sim.refresh(), Catch::Contains("overlap too large") && Catch::Contains("floor z = 0") &&
-                                             Catch::Contains(fmt::format("particle id {}", sim.particles().id[2])));
+                                             Catch::Contains(fmt::format("particle id {}", sim.particles().id[low])));
     }
     SECTION("kinetic energy jumps") {
         auto sim = make_chute_simulation(c);

@@ -169,7 +169,7 @@ private:
                             if (near) out.push_back(i < j ? std::pair{i, j} : std::pair{j, i});
                         } else {
                             // branch-free test: half of the candidates have j < i
-                            if ((j > i) & near) out.push_back({i, j});
+                            if ((j > i) & near) out.emplace_back(i, j);
                         }
                     };
                     if constexpr (Half)

@@ -3,6 +3,7 @@
 // some particle has moved more than skin/2 since the last build (then no pair can have
 // closed the skin unseen). Displacements use the minimum image on periodic axes.
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "granular/neighbour/cell_grid.hpp"
@@ -26,9 +27,7 @@ public:
     bool update(const ParticleData& p, const Domain& d, PairList& list, bool moved) {
         if (!stale_ && p.size() == x0_.size() && !moved) return false;
         grid_.build_pairs(p, d, skin_, list);
-        x0_ = p.x;
-        y0_ = p.y;
-        z0_ = p.z;
+        store_reference(p);
         stale_ = false;
         ++rebuilds_;
         return true;
@@ -38,7 +37,7 @@ public:
     [[nodiscard]] double skin() const noexcept { return skin_; }
     [[nodiscard]] const CellGrid& grid() const noexcept { return grid_; }
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
-        return (x0_.capacity() + y0_.capacity() + z0_.capacity()) * sizeof(double) + grid_.memory_bytes();
+        return (x0_.capacity() + y0_.capacity() + z0_.capacity()) * sizeof(float) + grid_.memory_bytes();
     }
 
     void set_threads(int threads) { grid_.set_threads(threads); }
@@ -51,14 +50,15 @@ public:
         // positions on periodic axes are wrapped into one period, so |x - x0| < L
         const auto L = d.periods();
         const double hx = 0.5 * L[0], hy = 0.5 * L[1], hz = 0.5 * L[2];
-        const double limit2 = 0.25 * skin_ * skin_;
+        const double limit2 = limit2_;
         double max2 = 0.0;
         const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
-        const double *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
+        const float *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
         const bool px = d.periodic[0], py = d.periodic[1], pz = d.periodic[2];
 #pragma omp simd reduction(max : max2)
         for (std::size_t i = b; i < e; ++i) {
-            double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
+            double dx = x[i] - static_cast<double>(x0[i]), dy = y[i] - static_cast<double>(y0[i]),
+                   dz = z[i] - static_cast<double>(z0[i]);
             if (px) dx = wrapped_difference<true>(dx, L[0], hx);
             if (py) dy = wrapped_difference<true>(dy, L[1], hy);
             if (pz) dz = wrapped_difference<true>(dz, L[2], hz);
@@ -68,12 +68,36 @@ public:
     }
 
 private:
+    /// Reference positions in single precision (12 B per particle instead of 24). Rounding
+    /// moves a reference by at most |x| 2^-24 per axis, so the test rebuilds when the computed
+    /// displacement exceeds skin/2 - eps, eps = 2^-24 |(max|x|, max|y|, max|z|)|: it never
+    /// misses a real displacement beyond skin/2. (For coordinates beyond ~10^5 D, eps nears
+    /// skin/4 and the list is rebuilt every step: correct, slow.)
+    void store_reference(const ParticleData& p) {
+        const std::size_t n = p.size();
+        x0_.resize(n);
+        y0_.resize(n);
+        z0_.resize(n);
+        double mx = 0.0, my = 0.0, mz = 0.0;
+        for (std::size_t i = 0; i < n; ++i) {
+            x0_[i] = static_cast<float>(p.x[i]);
+            y0_[i] = static_cast<float>(p.y[i]);
+            z0_[i] = static_cast<float>(p.z[i]);
+            mx = std::max(mx, std::abs(p.x[i]));
+            my = std::max(my, std::abs(p.y[i]));
+            mz = std::max(mz, std::abs(p.z[i]));
+        }
+        const double eps = std::ldexp(std::sqrt(mx * mx + my * my + mz * mz), -24) * (1.0 + 1e-6);
+        const double allowed = 0.5 * skin_ - eps;
+        limit2_ = allowed > 0.25 * skin_ ? allowed * allowed : -1.0;  // -1: always rebuild
+    }
 
     double skin_;
+    double limit2_ = 0.0;
     bool stale_ = true;
     std::size_t rebuilds_ = 0;
     CellGrid grid_;
-    std::vector<double> x0_, y0_, z0_;
+    std::vector<float> x0_, y0_, z0_;
 };
 
 static_assert(RangedNeighbourSearch<VerletList>);
