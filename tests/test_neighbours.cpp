@@ -120,6 +120,29 @@ TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread cou
     }
 }
 
+TEST_CASE("Verlet rebuild test is conservative with single-precision reference positions", "[neighbour]") {
+    // far from the origin a float reference is off by up to |x| 2^-24 (3e-4 at x = 5000):
+    // a displacement just beyond skin/2 must still trigger a rebuild, a clearly smaller one not
+    const Domain open{{0, 0, 0}, {0, 0, 0}, {false, false, false}};
+    const double skin = 0.1;
+    for (double x0 : {0.3, 5000.3, 5000.3 + 1.0 / 3.0}) {
+        ParticleData p;
+        p.add(1, 0.5, 1.0, {x0, 1.0, 1.0});
+        p.add(2, 0.5, 1.0, {x0 + 3.0, 1.0, 1.0});
+        VerletList vl(skin);
+        PairList l;
+        REQUIRE(vl.update(p, open, l));
+        auto q = p;
+        q.x[0] = x0 + 0.5 * skin + 1e-9;  // just beyond skin/2
+        CHECK(vl.moved_beyond_half_skin(q, open, 0, q.size()));
+        q.x[0] = x0 - 0.5 * skin - 1e-9;
+        CHECK(vl.moved_beyond_half_skin(q, open, 0, q.size()));
+        q.x[0] = x0 + 0.45 * skin;  // within skin/2 by far more than the rounding
+        CHECK_FALSE(vl.moved_beyond_half_skin(q, open, 0, q.size()));
+        CHECK_FALSE(vl.update(q, open, l));
+    }
+}
+
 TEST_CASE("periodic length shorter than two cutoffs is rejected", "[neighbour]") {
     const Domain d{{0, 0, 0}, {1.5, 9, 0}, {true, false, false}};
     const auto p = random_particles(10, d, 3, 4.0);
