@@ -189,6 +189,34 @@ TEST_CASE("trajectory does not depend on the thread count", "[determinism][threa
     CHECK(a.wall_history() == c3.wall_history());
 }
 
+TEST_CASE("run(n) equals n single steps bit for bit (the fused begin pass changes nothing)", "[determinism]") {
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    const MaterialTable m = testing::settling_materials();
+    for (int threads : {1, 2}) {
+        SimulationOptions o{testing::settling_dt, 1, 50.0, threads};
+        o.sort_every = 700;  // sorts and rebuilds inside the runs
+        auto a = make_chute_simulation(c, m, o);
+        auto b = make_chute_simulation(c, m, o);
+        a.run(3000);
+        for (int s = 0; s < 3000; ++s) b.step();
+        CHECK(a.step_count() == b.step_count());
+        CHECK(a.particles().x == b.particles().x);
+        CHECK(a.particles().vz == b.particles().vz);
+        CHECK(a.particles().wy == b.particles().wy);
+        CHECK(a.particles().fx == b.particles().fx);
+        CHECK(a.pairs().history == b.pairs().history);
+        CHECK(a.wall_history() == b.wall_history());
+        // checks every 3rd step: fused and unfused steps alternate
+        o.check_every = 3;
+        auto d = make_chute_simulation(c, m, o);
+        auto e = make_chute_simulation(c, m, o);
+        d.run(1000);
+        for (int s = 0; s < 1000; ++s) e.step();
+        CHECK(d.particles().x == e.particles().x);
+        CHECK(d.particles().wz == e.particles().wz);
+    }
+}
+
 TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[checks]") {
     ChuteParameters c = ChuteParameters::monodisperse();
     c.length = 6;
@@ -218,6 +246,24 @@ TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[ch
         sim.run(5);
         for (auto& v : sim.particles().vz) v += 20.0;  // E_kin grows ~17x in one step
         CHECK_THROWS_WITH(sim.step(), Catch::Contains("kinetic-energy blow-up") && Catch::Contains("step 6"));
+    }
+    SECTION("a fault inside run() leaves the state of the faulty step (no fused begin pass)") {
+        auto a = make_chute_simulation(c);
+        auto b = make_chute_simulation(c);
+        auto& z = a.particles().z;
+        const auto low = static_cast<std::size_t>(std::min_element(z.begin(), z.end()) - z.begin());
+        a.particles().vz[low] = b.particles().vz[low] = -300.0;  // into the floor within a few steps
+        a.refresh();
+        b.refresh();
+        CHECK_THROWS_WITH(a.run(100), Catch::Contains("overlap too large") && Catch::Contains("floor z = 0"));
+        bool thrown = false;
+        for (int s = 0; s < 100 && !thrown; ++s) {
+            try { b.step(); } catch (const simulation_error&) { thrown = true; }
+        }
+        REQUIRE(thrown);
+        CHECK(a.step_count() == b.step_count());
+        CHECK(a.particles().z == b.particles().z);
+        CHECK(a.particles().vz == b.particles().vz);
     }
     SECTION("a normal flow trips nothing") {
         auto sim = make_chute_simulation(c);

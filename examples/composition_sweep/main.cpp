@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
         if (!cli.options.quiet) fmt::print(stderr, "{}\n{} cases into {}\n", scale.description, cases.size(), out);
 
         const auto records = run_cases(cases, cli.options, [&](const CaseSpec& spec, const RunResult& r,
-                                                               const std::string& folder, Record& rec) {
+                                                               const std::string& folder, Record& /*rec*/) {
             const double yc = 0.5 * spec.chute.width;
             const auto prof = cg::vertical_profile(r.fields, yc);
             std::string csv = fmt::format("# vertical profiles at the channel centre y = {:g}, {} (Phi_S = {:g}, theta = "

@@ -114,14 +114,26 @@ public:
     /// Advance one time step: integrator.begin_step and wrap (chunked over threads), forces
     /// (neighbour update, pairs, walls), integrator.end_step and the run-time checks, the last
     /// three fused per chunk of particles.
-    void step() {
+    void step() { advance(false); }
+    /// `steps` steps. Between two steps of one run the begin pass of the next step runs in the
+    /// force pass of the previous one, on each chunk right after its end kick (while its data
+    /// are in cache), when the run-time checks of that step pass; the arithmetic per particle
+    /// is the same, so run(n) and n calls of step() give bit-identical trajectories.
+    void run(std::size_t steps) {
+        for (std::size_t s = 0; s < steps; ++s) advance(s + 1 < steps);
+    }
+
+private:
+    void advance(bool another_follows) {
         const double dt = options_.time_step;
         const double t0 = profile_now();
-        begin_step_pass(dt);
+        if (!begun_) begin_step_pass(dt);
+        begun_ = false;
         if (options_.profile) profile_.begin_pass += profile_now() - t0;
         const bool check = options_.check_every > 0 && (step_ + 1) % static_cast<std::size_t>(options_.check_every) == 0;
         constexpr bool fused = RangedIntegrator<Integ>;
-        compute_forces(fused, fused && check);
+        constexpr bool can_begin = RangedIntegrator<Integ> && RangedBoundary<Bound>;
+        compute_forces(fused, fused && check, can_begin && another_follows);
         if constexpr (!fused) integrator_.end_step(p_, dt);
         ++step_;
         time_ = static_cast<double>(step_) * dt + time_origin_;
@@ -132,9 +144,8 @@ public:
         }
         if (options_.profile) ++profile_.steps;
     }
-    void run(std::size_t steps) {
-        for (std::size_t s = 0; s < steps; ++s) step();
-    }
+
+public:
 
     [[nodiscard]] const ParticleData& particles() const noexcept { return p_; }
     /// Mutable access; call neighbours().invalidate() after moving particles by hand.
@@ -232,6 +243,7 @@ public:
         neighbours_.invalidate();
         chunk_.clear();
         was_touching_.clear();
+        begun_ = false;
         previous_kinetic_energy_ = kinetic_energy();
         check_state();
     }
@@ -292,6 +304,15 @@ private:
     /// Particles per cache block of the fused per-particle passes (~120 kB of arrays: L2).
     static constexpr std::size_t block_size = 1024;
 
+    /// (this thread's number, the team size) inside a parallel region; (0, 1) without OpenMP.
+    static std::pair<std::size_t, std::size_t> thread_in_team() noexcept {
+#ifdef _OPENMP
+        return {static_cast<std::size_t>(omp_get_thread_num()), static_cast<std::size_t>(omp_get_num_threads())};
+#else
+        return {0, 1};
+#endif
+    }
+
     /// Run f(c) for chunks c = 0 .. chunks-1 on the option's threads (thread t takes c = t,
     /// t + T, ...); one chunk runs inline. Results must not depend on which thread runs a chunk.
     template <class F>
@@ -302,12 +323,7 @@ private:
         }
 #pragma omp parallel num_threads(options_.threads)
         {
-#ifdef _OPENMP
-            const auto tid = static_cast<std::size_t>(omp_get_thread_num());
-            const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-#else
-            const std::size_t tid = 0, nt = 1;
-#endif
+            const auto [tid, nt] = thread_in_team();
             for (std::size_t c = tid; c < chunks; c += nt) f(c);
         }
     }
@@ -324,22 +340,27 @@ private:
             }
             moved_.assign(T, 0);
             const Domain domain = boundary_.domain();
-            for_chunks(T, [&](std::size_t c) {
-                const std::size_t b = chunk_[c], e = chunk_[c + 1];
-                bool moved = false;
-                for (std::size_t s = b; s < e; s += block_size) {
-                    const std::size_t f = std::min(e, s + block_size);
-                    integrator_.begin_step(p_, dt, s, f);
-                    boundary_.wrap(p_, s, f);
-                    if constexpr (RangedNeighbourSearch<Neighbours>)
-                        moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
-                }
-                moved_[c] = moved ? 1 : 0;
-            });
+            for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain); });
             moved_known_ = RangedNeighbourSearch<Neighbours>;
         } else {
             integrator_.begin_step(p_, dt);
             boundary_.wrap(p_);
+        }
+    }
+
+    /// The begin pass of chunk c, cache-blocked; records whether a particle moved beyond skin/2.
+    void begin_chunk(std::size_t c, double dt, const Domain& domain) noexcept {
+        if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
+            const std::size_t b = chunk_[c], e = chunk_[c + 1];
+            bool moved = false;
+            for (std::size_t s = b; s < e; s += block_size) {
+                const std::size_t f = std::min(e, s + block_size);
+                integrator_.begin_step(p_, dt, s, f);
+                boundary_.wrap(p_, s, f);
+                if constexpr (RangedNeighbourSearch<Neighbours>)
+                    moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
+            }
+            moved_[c] = moved ? 1 : 0;
         }
     }
 
@@ -367,7 +388,7 @@ private:
 
     /// Forces and torques at the current positions. With end_step, the integrator's end_step
     /// (and, with check, the check sums) run fused with the force pass, chunk by chunk.
-    void compute_forces(bool end_step = false, bool check = false) {
+    void compute_forces(bool end_step = false, bool check = false, bool begin_next = false) {
         const double t0 = profile_now();
         if (options_.sort_every > 0 && step_ % options_.sort_every == 0 && step_ != last_sort_step_) {
             sort_particles();
@@ -398,7 +419,9 @@ private:
             (rebuilt ? profile_.neighbour_build : profile_.neighbour_check) += t2 - t1;
             profile_.rebuilds += rebuilt ? 1 : 0;
         }
-        dispatch_force_pass(domain, end_step, check, std::make_integer_sequence<unsigned, 8>{});
+        moved_.resize(chunk_.size() - 1);
+        dispatch_force_pass(domain, end_step, check, begin_next, std::make_integer_sequence<unsigned, 8>{});
+        if (begun_) moved_known_ = RangedNeighbourSearch<Neighbours>;
     }
 
     /// Everything the per-pair kernel reads, gathered once per force evaluation.
@@ -651,10 +674,11 @@ private:
 
     /// The whole force pass (and, with end_step, the end of the step) over the chunks.
     template <unsigned Periodic>
-    void force_pass(const Domain& domain, bool end_step, bool check) {
+    void force_pass(const Domain& domain, bool end_step, bool check, bool begin_next) {
         const PairView v = pair_view(domain);
         const std::size_t C = chunk_.size() - 1;
         const bool prof = options_.profile;
+        const double dt = options_.time_step;
         if (C == 1) {
             const double t0 = profile_now();
             body_forces(0, p_.size());
@@ -663,20 +687,19 @@ private:
             wall_forces(0);
             const double t2 = profile_now();
             if (end_step) finish_chunk(0, check);
+            const double t3 = profile_now();
+            begun_ = end_step && begin_next && (!check || checks_pass());
+            if (begun_) begin_chunk(0, dt, domain);
             if (prof) {
                 profile_.pairs += t1 - t0;
                 profile_.walls += t2 - t1;
-                profile_.end_pass += profile_now() - t2;
+                profile_.end_pass += t3 - t2;
+                profile_.begin_pass += profile_now() - t3;
             }
         } else {
 #pragma omp parallel num_threads(options_.threads)
             {
-#ifdef _OPENMP
-                const auto tid = static_cast<std::size_t>(omp_get_thread_num());
-                const auto nt = static_cast<std::size_t>(omp_get_num_threads());
-#else
-                const std::size_t tid = 0, nt = 1;
-#endif
+                const auto [tid, nt] = thread_in_team();
                 // the profile follows thread 0 (its timeline is the wall-clock time)
                 const bool timed = prof && tid == 0;
                 const double t0 = timed ? profile_now() : 0.0;
@@ -700,12 +723,23 @@ private:
                     t4 += d - b;
                     t5 += e - d;
                 }
+                // the next step's begin pass, chunk by chunk, once every chunk passed its checks
+                const double t6 = timed ? profile_now() : 0.0;
+                bool begin = end_step && begin_next;
+                if (begin && check) {
+#pragma omp barrier
+                    begin = checks_pass();  // the same verdict in every thread
+                }
+                if (begin)
+                    for (std::size_t c = tid; c < C; c += nt) begin_chunk(c, dt, domain);
+                if (tid == 0) begun_ = begin;
                 if (timed) {
                     profile_.pairs += t1 - t0;
                     profile_.pair_wait += t2 - t1;
                     profile_.pair_records += t3 - t2;
                     profile_.walls += t4 - t2;
                     profile_.end_pass += t5 - t2;
+                    profile_.begin_pass += profile_now() - t6;
                 }
             }
         }
@@ -725,9 +759,10 @@ private:
 
     /// Run the force pass compiled for this domain's periodic axes.
     template <unsigned... Masks>
-    void dispatch_force_pass(const Domain& domain, bool end_step, bool check, std::integer_sequence<unsigned, Masks...>) {
+    void dispatch_force_pass(const Domain& domain, bool end_step, bool check, bool begin_next,
+                             std::integer_sequence<unsigned, Masks...>) {
         const unsigned mask = periodic_mask(domain);
-        (void)((mask == Masks && (force_pass<Masks>(domain, end_step, check), true)) || ...);
+        (void)((mask == Masks && (force_pass<Masks>(domain, end_step, check, begin_next), true)) || ...);
     }
 
     /// Particles that can touch each wall until the next neighbour rebuild: those within
@@ -831,6 +866,42 @@ private:
         }
     }
 
+    /// Check sums of all chunks in chunk order; ke is the kinetic energy.
+    void reduce_check_sums(double& sum, double& ke, double* closest, std::size_t walls) const noexcept {
+        sum = 0.0;
+        ke = 0.0;
+        for (std::size_t w = 0; w < walls; ++w) closest[w] = std::numeric_limits<double>::infinity();
+        for (const ChunkScratch& c : scratch_) {
+            sum += c.checks.finite;
+            ke += c.checks.kinetic;
+            for (std::size_t w = 0; w < walls && w < c.checks.closest.size(); ++w)
+                closest[w] = std::min(closest[w], c.checks.closest[w]);
+        }
+        ke *= 0.5;
+    }
+
+    /// Would check_state(true) pass? From the chunk sums and overlaps of this force pass, with
+    /// exactly its reductions; no allocation (called inside the parallel region). When it
+    /// says no, the next begin pass is not fused and check_state reports the fault.
+    [[nodiscard]] bool checks_pass() const noexcept {
+        constexpr std::size_t max_walls = 16;
+        const std::size_t walls = boundary_.walls().size();
+        if (walls > max_walls) return false;
+        double sum = 0.0, ke = 0.0;
+        std::array<double, max_walls> closest{};
+        reduce_check_sums(sum, ke, closest.data(), walls);
+        if (!std::isfinite(sum) || !std::isfinite(ke)) return false;
+        for (std::size_t w = 0; w < walls; ++w)
+            if (!(closest[w] >= 0.0)) return false;
+        double excess = -std::numeric_limits<double>::infinity(), wall_excess = excess;
+        for (const ChunkScratch& c : scratch_) {
+            excess = std::max(excess, c.excess);
+            wall_excess = std::max(wall_excess, c.wall_excess);
+        }
+        if (excess > 0.0 || wall_excess > 0.0) return false;
+        return !(ke > options_.kinetic_energy_growth * previous_kinetic_energy_ + static_cast<double>(p_.size()));
+    }
+
     /// NaN/Inf, escape, overlap and kinetic-energy checks; throws simulation_error naming
     /// particle, step and time. The sums come from the fused end-of-step pass (sums_ready) or
     /// are computed here. Slow paths (finding the culprit) run only on failure.
@@ -844,13 +915,7 @@ private:
         double sum = 0.0, ke = 0.0;
         std::vector<double>& closest = closest_scratch_;
         closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
-        for (const ChunkScratch& c : scratch_) {
-            sum += c.checks.finite;
-            ke += c.checks.kinetic;
-            for (std::size_t w = 0; w < closest.size() && w < c.checks.closest.size(); ++w)
-                closest[w] = std::min(closest[w], c.checks.closest[w]);
-        }
-        ke *= 0.5;
+        reduce_check_sums(sum, ke, closest.data(), closest.size());
         if (!std::isfinite(sum) || !std::isfinite(ke)) {
             for (std::size_t i = 0; i < n; ++i) {
                 const double s = p_.x[i] + p_.y[i] + p_.z[i] + p_.vx[i] + p_.vy[i] + p_.vz[i] + p_.wx[i] +
@@ -955,6 +1020,7 @@ private:
     std::vector<double> closest_scratch_;
     std::vector<std::uint8_t> moved_;  ///< per chunk: some particle moved beyond skin/2 (begin pass)
     bool moved_known_ = false;         ///< moved_ is valid for the coming force evaluation
+    bool begun_ = false;               ///< the next step's begin pass ran in the last force pass
     StepProfile profile_;
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;
