@@ -73,6 +73,7 @@ int main(int argc, char** argv) {
                 {"adding recorded pair forces", q.pair_records},
                 {"wall contacts", q.walls},
                 {"end pass (kick, check sums)", q.end_pass},
+                {"wait for the other threads (end pass)", q.end_wait},
                 {"checks", q.checks}};
             for (const auto& [name, t] : rows)
                 fmt::print("  {:<46} {:8.2f}  {:5.1f} %\n", name, t * per, 100.0 * t / q.total());

@@ -70,11 +70,12 @@ struct StepProfile {
     double pair_records = 0.0;     ///< threads: adding the recorded pair forces
     double walls = 0.0;            ///< wall contacts
     double end_pass = 0.0;         ///< integrator end_step and check sums
+    double end_wait = 0.0;         ///< threads: barrier after the end pass (before a fused begin pass)
     double checks = 0.0;           ///< run-time checks (reductions, tests)
     std::size_t steps = 0, rebuilds = 0;
     [[nodiscard]] double total() const noexcept {
         return begin_pass + sort + neighbour_check + neighbour_build + pairs + pair_wait + pair_records + walls +
-               end_pass + checks;
+               end_pass + end_wait + checks;
     }
 };
 
@@ -249,6 +250,9 @@ public:
     }
 
 private:
+    static double wall_clock() noexcept {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    }
     [[nodiscard]] double profile_now() const noexcept {
         if (!options_.profile) return 0.0;
         return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -382,6 +386,7 @@ private:
             for (const auto& [i, h] : kept) { wall_candidates_[w].push_back(i); wall_spring_[w].push_back(h); }
         }
         wall_lists_current_ = false;
+        chunk_times_valid_ = false;  // the particles of a chunk are others now
         pairs_.remap(new_of_old);
         neighbours_.invalidate();
     }
@@ -542,6 +547,8 @@ private:
         double excess = -std::numeric_limits<double>::infinity();
         double wall_excess = -std::numeric_limits<double>::infinity();
         CheckSums checks;
+        double busy = 0.0;   ///< seconds spent on this chunk since the chunks were built
+        double model = 0.0;  ///< model cost of this chunk when built
     };
 
     /// Chunks of whole rows with about equal work: a particle costs like 8 list pairs, a
@@ -549,6 +556,7 @@ private:
     void build_chunks() {
         const auto C = static_cast<std::size_t>(options_.threads);
         const std::size_t n = p_.size(), np = pairs_.size();
+        const std::vector<std::size_t> old_chunk = chunk_;
         chunk_.assign(C + 1, 0);
         pair_chunk_.assign(C + 1, 0);
         chunk_[C] = n;
@@ -561,15 +569,37 @@ private:
                 for (; k < np && first[k] == i; ++k) c += was_touching_[k] ? 25.0 : 1.0;
                 return c;
             };
+            // measured seconds per unit of model cost in each old chunk (corrects the model,
+            // and a core slowed by another process); only the balance depends on it
+            std::vector<double> factor(C, 1.0);
+            bool timed = chunk_times_valid_ && old_chunk.size() == C + 1 && old_chunk.back() == n;
+            for (std::size_t c = 0; c < C && timed; ++c) timed = scratch_[c].busy > 0.0 && scratch_[c].model > 0.0;
+            if (timed) {
+                double mean = 0.0;
+                for (std::size_t c = 0; c < C; ++c) mean += (factor[c] = scratch_[c].busy / scratch_[c].model) / static_cast<double>(C);
+                for (auto& f : factor) f = std::clamp(std::sqrt(f / mean), 0.7, 1.4);  // damped: noise
+            }
+            auto scaled_cost = [&](std::size_t& k, std::size_t i, std::size_t& oc) {
+                while (timed && oc + 1 < C && i >= old_chunk[oc + 1]) ++oc;
+                return row_cost(k, i) * factor[oc];
+            };
             double total = 0.0;
-            for (std::size_t i = 0, k = 0; i < n; ++i) total += row_cost(k, i);
+            for (std::size_t i = 0, k = 0, oc = 0; i < n; ++i) total += scaled_cost(k, i, oc);
             double acc = 0.0;
             std::size_t c = 1;
-            for (std::size_t i = 0, k = 0; i < n && c < C; ++i) {
-                acc += row_cost(k, i);
+            for (std::size_t i = 0, k = 0, oc = 0; i < n && c < C; ++i) {
+                acc += scaled_cost(k, i, oc);
                 while (c < C && acc >= total * static_cast<double>(c) / static_cast<double>(C)) chunk_[c++] = i + 1;
             }
             for (; c < C; ++c) chunk_[c] = n;
+            // model cost of each new chunk, for the next correction
+            for (std::size_t q = 0, i = 0, k = 0; q < C; ++q) {
+                double m = 0.0;
+                for (; i < chunk_[q + 1]; ++i) m += row_cost(k, i);
+                scratch_[q].model = m;
+                scratch_[q].busy = 0.0;
+            }
+            chunk_times_valid_ = true;
             for (std::size_t q = 1; q < C; ++q)
                 pair_chunk_[q] = static_cast<std::size_t>(
                     std::lower_bound(pairs_.first.begin(), pairs_.first.end(), chunk_[q]) - pairs_.first.begin());
@@ -704,21 +734,24 @@ private:
                 const bool timed = prof && tid == 0;
                 const double t0 = timed ? profile_now() : 0.0;
                 for (std::size_t c = tid; c < C; c += nt) {
+                    const double a = wall_clock();
                     body_forces(chunk_[c], chunk_[c + 1]);
                     pair_rows<Periodic, true>(v, c);
+                    scratch_[c].busy += wall_clock() - a;
                 }
                 const double t1 = timed ? profile_now() : 0.0;
 #pragma omp barrier
                 const double t2 = timed ? profile_now() : 0.0;
                 double t3 = t2, t4 = t2, t5 = t2;
                 for (std::size_t c = tid; c < C; c += nt) {
-                    const double a = timed ? profile_now() : 0.0;
+                    const double a = wall_clock();
                     add_pair_records(c);
                     const double b = timed ? profile_now() : 0.0;
                     wall_forces(c);
                     const double d = timed ? profile_now() : 0.0;
                     if (end_step) finish_chunk(c, check);
-                    const double e = timed ? profile_now() : 0.0;
+                    const double e = wall_clock();
+                    scratch_[c].busy += e - a;
                     t3 += b - a;
                     t4 += d - b;
                     t5 += e - d;
@@ -730,8 +763,13 @@ private:
 #pragma omp barrier
                     begin = checks_pass();  // the same verdict in every thread
                 }
+                const double t7 = timed ? profile_now() : 0.0;
                 if (begin)
-                    for (std::size_t c = tid; c < C; c += nt) begin_chunk(c, dt, domain);
+                    for (std::size_t c = tid; c < C; c += nt) {
+                        const double a = wall_clock();
+                        begin_chunk(c, dt, domain);
+                        scratch_[c].busy += wall_clock() - a;
+                    }
                 if (tid == 0) begun_ = begin;
                 if (timed) {
                     profile_.pairs += t1 - t0;
@@ -739,7 +777,8 @@ private:
                     profile_.pair_records += t3 - t2;
                     profile_.walls += t4 - t2;
                     profile_.end_pass += t5 - t2;
-                    profile_.begin_pass += profile_now() - t6;
+                    profile_.end_wait += t7 - t6;
+                    profile_.begin_pass += profile_now() - t7;
                 }
             }
         }
@@ -1021,6 +1060,7 @@ private:
     std::vector<std::uint8_t> moved_;  ///< per chunk: some particle moved beyond skin/2 (begin pass)
     bool moved_known_ = false;         ///< moved_ is valid for the coming force evaluation
     bool begun_ = false;               ///< the next step's begin pass ran in the last force pass
+    bool chunk_times_valid_ = false;   ///< scratch_[c].busy measured over the current chunks
     StepProfile profile_;
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;
