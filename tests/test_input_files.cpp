@@ -16,25 +16,15 @@
 #include <granular/kinetic_theory.hpp>
 #include <granular/state_check.hpp>
 
+#include "support/refused.hpp"
+
 using namespace granular;
 namespace fs = std::filesystem;
 namespace kt = granular::kinetic_theory;
 
 namespace {
 
-template <class E, class F>
-void refused(F&& f, std::initializer_list<std::string> parts) {
-    bool thrown = false;
-    try {
-        f();
-    } catch (const E& e) {
-        thrown = true;
-        const std::string m = e.what();
-        INFO("message: " << m);
-        for (const auto& p : parts) CHECK_THAT(m, Catch::Contains(p));
-    }
-    CHECK(thrown);
-}
+using testing::refused;
 
 StateFile state(const std::string& text, const std::string& name = "mem_state.txt") {
     std::istringstream in(text);

@@ -19,6 +19,8 @@
 #include <string>
 #include <vector>
 
+#include "support/refused.hpp"
+
 namespace kt = granular::kinetic_theory;
 using kt::Coefficients;
 
@@ -29,19 +31,7 @@ constexpr double pi = std::numbers::pi;
 /// f() must throw E whose message contains every fragment.
 template <class E = std::invalid_argument>
 void check_throws(const std::function<void()>& f, std::initializer_list<std::string> fragments) {
-  bool thrown = false;
-  try {
-    f();
-  } catch (const E& e) {
-    thrown = true;
-    const std::string what = e.what();
-    INFO("message: " << what);
-    for (const auto& frag : fragments) {
-      INFO("expected fragment: " << frag);
-      CHECK(what.find(frag) != std::string::npos);
-    }
-  }
-  CHECK(thrown);
+  granular::testing::refused<E>(f, fragments);
 }
 
 // ---- the synthetic cross-section ---------------------------------------------------

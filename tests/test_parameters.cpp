@@ -37,26 +37,15 @@
 #define GRANULAR_HAVE_BENCHMARKS 1
 #endif
 
+#include "support/refused.hpp"
+
 using namespace granular;
 namespace fs = std::filesystem;
 namespace kt = granular::kinetic_theory;
 
 namespace {
 
-/// f() must throw exactly E (not a subclass of E's siblings) with every part in its message.
-template <class E, class F>
-void refused(F&& f, std::initializer_list<std::string> parts) {
-    bool thrown = false;
-    try {
-        f();
-    } catch (const E& e) {
-        thrown = true;
-        const std::string m = e.what();
-        INFO("message: " << m);
-        for (const auto& p : parts) CHECK_THAT(m, Catch::Contains(p));
-    }
-    CHECK(thrown);
-}
+using testing::refused;
 
 /// Small monodisperse chute: fast to set up.
 ChuteParameters small_chute() {

@@ -1,12 +1,5 @@
 # examples/segregation_theory: predicted vs measured segregation index (paper section 5, figure 7)
-find_package(CLI11 CONFIG QUIET)
-if(NOT CLI11_FOUND)
-  message(FATAL_ERROR "granular: CLI11 not found (needed by examples/segregation_theory). "
-                      "Install the Debian package: apt-get install libcli11-dev")
-endif()
-
-add_executable(segregation_theory main.cpp)
-target_link_libraries(segregation_theory PRIVATE granular::granular granular_warnings CLI11::CLI11)
+granular_add_program(segregation_theory main.cpp)
 target_compile_definitions(segregation_theory PRIVATE
   GRANULAR_KT_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/scripts/plot_segregation.py")
 

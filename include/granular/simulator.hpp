@@ -17,6 +17,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -403,12 +404,10 @@ private:
         const double t1 = profile_now();
         bool rebuilt = false;
         if constexpr (RangedNeighbourSearch<Neighbours>) {
-            if (moved_known_) {
-                const bool moved = std::any_of(moved_.begin(), moved_.end(), [](std::uint8_t m) { return m != 0; });
-                rebuilt = neighbours_.update(p_, domain, pairs_, moved);
-            } else {
-                rebuilt = neighbours_.update(p_, domain, pairs_);
-            }
+            // the displacement test already ran in the begin pass when moved_known_
+            rebuilt = moved_known_ ? neighbours_.update(p_, domain, pairs_,
+                                                        std::any_of(moved_.begin(), moved_.end(), [](auto m) { return m != 0; }))
+                                   : neighbours_.update(p_, domain, pairs_);
         } else {
             rebuilt = neighbours_.update(p_, domain, pairs_);
         }
@@ -730,70 +729,81 @@ private:
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
-                // the profile follows thread 0 (its timeline is the wall-clock time)
-                const bool timed = prof && tid == 0;
-                const double t0 = timed ? profile_now() : 0.0;
+                // every phase is timed: the chunks' busy times rebalance them at the next build,
+                // and thread 0's times are the profile (its timeline is the wall-clock time)
+                const double t0 = wall_clock();
                 for (std::size_t c = tid; c < C; c += nt) {
                     const double a = wall_clock();
                     body_forces(chunk_[c], chunk_[c + 1]);
                     pair_rows<Periodic, true>(v, c);
                     scratch_[c].busy += wall_clock() - a;
                 }
-                const double t1 = timed ? profile_now() : 0.0;
+                const double t1 = wall_clock();
 #pragma omp barrier
-                const double t2 = timed ? profile_now() : 0.0;
-                double t3 = t2, t4 = t2, t5 = t2;
+                const double t2 = wall_clock();
+                double records = 0.0, walls = 0.0, end = 0.0;
                 for (std::size_t c = tid; c < C; c += nt) {
                     const double a = wall_clock();
                     add_pair_records(c);
-                    const double b = timed ? profile_now() : 0.0;
+                    const double b = wall_clock();
                     wall_forces(c);
-                    const double d = timed ? profile_now() : 0.0;
+                    const double d = wall_clock();
                     if (end_step) finish_chunk(c, check);
                     const double e = wall_clock();
                     scratch_[c].busy += e - a;
-                    t3 += b - a;
-                    t4 += d - b;
-                    t5 += e - d;
+                    records += b - a;
+                    walls += d - b;
+                    end += e - d;
                 }
                 // the next step's begin pass, chunk by chunk, once every chunk passed its checks
-                const double t6 = timed ? profile_now() : 0.0;
+                const double t6 = wall_clock();
                 bool begin = end_step && begin_next;
                 if (begin && check) {
 #pragma omp barrier
                     begin = checks_pass();  // the same verdict in every thread
                 }
-                const double t7 = timed ? profile_now() : 0.0;
+                const double t7 = wall_clock();
                 if (begin)
                     for (std::size_t c = tid; c < C; c += nt) {
                         const double a = wall_clock();
                         begin_chunk(c, dt, domain);
                         scratch_[c].busy += wall_clock() - a;
                     }
-                if (tid == 0) begun_ = begin;
-                if (timed) {
-                    profile_.pairs += t1 - t0;
-                    profile_.pair_wait += t2 - t1;
-                    profile_.pair_records += t3 - t2;
-                    profile_.walls += t4 - t2;
-                    profile_.end_pass += t5 - t2;
-                    profile_.end_wait += t7 - t6;
-                    profile_.begin_pass += profile_now() - t7;
+                if (tid == 0) {
+                    begun_ = begin;
+                    if (prof) {
+                        profile_.pairs += t1 - t0;
+                        profile_.pair_wait += t2 - t1;
+                        profile_.pair_records += records;
+                        profile_.walls += walls;
+                        profile_.end_pass += end;
+                        profile_.end_wait += t7 - t6;
+                        profile_.begin_pass += wall_clock() - t7;
+                    }
                 }
             }
         }
-        std::size_t contacts = 0, wall_contacts = 0;
+        contacts_ = wall_contacts_ = 0;
+        for (const ChunkScratch& s : scratch_) {
+            contacts_ += s.contacts;
+            wall_contacts_ += s.wall_contacts;
+        }
+        std::tie(overlap_excess_, wall_overlap_excess_) = chunk_overlap_excess();
+    }
+
+    /// Largest pair and wall overlap beyond the allowed fraction over the chunks.
+    [[nodiscard]] std::pair<double, double> chunk_overlap_excess() const noexcept {
         double excess = -std::numeric_limits<double>::infinity(), wall_excess = excess;
         for (const ChunkScratch& s : scratch_) {
-            contacts += s.contacts;
-            wall_contacts += s.wall_contacts;
             excess = std::max(excess, s.excess);
             wall_excess = std::max(wall_excess, s.wall_excess);
         }
-        contacts_ = contacts;
-        wall_contacts_ = wall_contacts;
-        overlap_excess_ = excess;
-        wall_overlap_excess_ = wall_excess;
+        return {excess, wall_excess};
+    }
+
+    /// The kinetic-energy blow-up test of the checks.
+    [[nodiscard]] bool kinetic_energy_blew_up(double ke) const noexcept {
+        return ke > options_.kinetic_energy_growth * previous_kinetic_energy_ + static_cast<double>(p_.size());
     }
 
     /// Run the force pass compiled for this domain's periodic axes.
@@ -932,13 +942,9 @@ private:
         if (!std::isfinite(sum) || !std::isfinite(ke)) return false;
         for (std::size_t w = 0; w < walls; ++w)
             if (!(closest[w] >= 0.0)) return false;
-        double excess = -std::numeric_limits<double>::infinity(), wall_excess = excess;
-        for (const ChunkScratch& c : scratch_) {
-            excess = std::max(excess, c.excess);
-            wall_excess = std::max(wall_excess, c.wall_excess);
-        }
+        const auto [excess, wall_excess] = chunk_overlap_excess();
         if (excess > 0.0 || wall_excess > 0.0) return false;
-        return !(ke > options_.kinetic_energy_growth * previous_kinetic_energy_ + static_cast<double>(p_.size()));
+        return !kinetic_energy_blew_up(ke);
     }
 
     /// NaN/Inf, escape, overlap and kinetic-energy checks; throws simulation_error naming
@@ -979,7 +985,7 @@ private:
         }
         if (overlap_excess_ > 0.0) report_overlap();
         if (wall_overlap_excess_ > 0.0) report_wall_overlap();
-        if (ke > options_.kinetic_energy_growth * previous_kinetic_energy_ + static_cast<double>(n)) {
+        if (kinetic_energy_blew_up(ke)) {
             std::size_t worst = 0;
             double v2max = -1;
             for (std::size_t i = 0; i < n; ++i) {
