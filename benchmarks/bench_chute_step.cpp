@@ -10,9 +10,80 @@
 #include <fmt/format.h>
 
 #include <granular/bench_state.hpp>
+#include <granular/observables.hpp>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
+
+namespace {
+
+struct BenchOptions {
+    std::string state;
+    std::size_t steps;
+    int threads;
+    double dt, skin;
+    bool profile, report;
+};
+
+template <class Simulation>
+void run_benchmark(const BenchOptions& opt) {
+    const auto& [state, steps, threads, dt, skin, profile, report] = opt;
+        auto setup = granular::setup_from_state_file(state);
+    const std::size_t n = setup.state.particles.size();
+    Simulation sim(std::move(setup.state.particles),
+                                  granular::ChuteBoundary(setup.length, setup.width, setup.angle), setup.materials,
+                                  [&] {
+                                      granular::SimulationOptions o;
+                                      o.time_step = dt;
+                                      o.threads = threads;
+                                      o.profile = profile;
+                                      return o;
+                                  }(),
+                                  granular::VerletList(skin));
+    auto print_report = [&](const char* when) {
+        const granular::FlowObservables o = granular::measure_flow(sim.particles(), setup.length);
+        fmt::print("{} (step {}): E_translational {:.15g}  E_rotational {:.15g}  mean_vx {:.15g}  com_z {:.15g}\n",
+                   when, sim.step_count(), o.kinetic_translational, o.kinetic_rotational, o.mean_vx, o.com_height);
+    };
+    if (report) print_report("report before");
+    sim.reset_profile();
+    const std::size_t rebuilds0 = sim.neighbours().rebuild_count();
+    const auto t0 = std::chrono::steady_clock::now();
+    sim.run(steps);
+    const auto t1 = std::chrono::steady_clock::now();
+    const double s = std::chrono::duration<double>(t1 - t0).count();
+    if (report) print_report("report after");
+    fmt::print("state: {} ({} particles, L = {}, W = {}, theta = {})\n", state, n, setup.length, setup.width,
+               setup.angle);
+    fmt::print("threads: {}  steps: {}  dt: {:g}  skin: {:g}\n", threads, steps, dt, skin);
+    fmt::print("contacts (last step): {} particle-particle, {} wall; {} pairs in the neighbour list\n",
+               sim.contact_count(), sim.wall_contact_count(), sim.pairs().size());
+    fmt::print("neighbour-list rebuilds: {} (every {:.1f} steps)\n", sim.neighbours().rebuild_count() - rebuilds0,
+               static_cast<double>(steps) / static_cast<double>(std::max<std::size_t>(1, sim.neighbours().rebuild_count() - rebuilds0)));
+    if (profile) {
+        const granular::StepProfile& q = sim.profile();
+        const double per = 1e6 / static_cast<double>(q.steps);
+        fmt::print("profile (us per step, thread 0; {} rebuilds):\n", q.rebuilds);
+        const std::pair<const char*, double> rows[] = {
+            {"begin pass (kick, drift, wrap, rebuild test)", q.begin_pass},
+            {"spatial sort", q.sort},
+            {"neighbour rebuild (+ wall lists, chunks)", q.neighbour_build},
+            {"neighbour update without rebuild", q.neighbour_check},
+            {"pairs (touch test + contact kernel)", q.pairs},
+            {"wait for the other threads", q.pair_wait},
+            {"adding recorded pair forces", q.pair_records},
+            {"wall contacts", q.walls},
+            {"end pass (kick, check sums)", q.end_pass},
+            {"wait for the other threads (end pass)", q.end_wait},
+            {"checks", q.checks}};
+        for (const auto& [name, t] : rows)
+            fmt::print("  {:<46} {:8.2f}  {:5.1f} %\n", name, t * per, 100.0 * t / q.total());
+    }
+    fmt::print("time per step: {:.3f} us\n", 1e6 * s / static_cast<double>(steps));
+    fmt::print("particle-steps/s: {:.4g}\n", static_cast<double>(n) * static_cast<double>(steps) / s);
+}
+
+} // namespace
 
 int main(int argc, char** argv) {
     CLI::App app{"granular: whole-step throughput of the chute simulator"};
@@ -20,13 +91,21 @@ int main(int argc, char** argv) {
     std::size_t steps = 2000;
     int threads = 1;
     double dt = 2e-5, skin = 0.1;
-    bool profile = false;
+    bool profile = false, report = false;
+    std::string law = "paper";
     app.add_option("--state", state, "state file (header carries the contact parameters)")->check(CLI::ExistingFile);
     app.add_option("--steps", steps, "number of time steps")->check(CLI::PositiveNumber);
     app.add_option("--threads", threads, "OpenMP threads")->check(CLI::PositiveNumber);
     app.add_option("--dt", dt, "time step [sqrt(D/g)]")->check(CLI::PositiveNumber);
     app.add_option("--skin", skin, "Verlet skin [D]")->check(CLI::PositiveNumber);
     app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");
+    app.add_option("--law", law,
+                   "contact law: paper (normal force clipped at zero, spring turned into the tangent plane) or "
+                   "lammps (gran/hooke/history exactly: unclipped, spring projected)")
+        ->check(CLI::IsMember({"paper", "lammps"}));
+    app.add_flag("--report", report,
+                 "print the kinetic energies, mean v_x and centre-of-mass height before and after the run "
+                 "(full precision, to compare with LAMMPS: benchmarks/lammps/)");
     CLI11_PARSE(app, argc, argv);
 #ifdef _OPENMP
     omp_set_num_threads(threads);
@@ -34,52 +113,9 @@ int main(int argc, char** argv) {
     if (threads != 1) fmt::print(stderr, "warning: built without OpenMP, running on 1 thread\n");
 #endif
     try {
-        auto setup = granular::setup_from_state_file(state);
-        const std::size_t n = setup.state.particles.size();
-        granular::ChuteSimulation sim(std::move(setup.state.particles),
-                                      granular::ChuteBoundary(setup.length, setup.width, setup.angle), setup.materials,
-                                      [&] {
-                                          granular::SimulationOptions o;
-                                          o.time_step = dt;
-                                          o.threads = threads;
-                                          o.profile = profile;
-                                          return o;
-                                      }(),
-                                      granular::VerletList(skin));
-        sim.reset_profile();
-        const std::size_t rebuilds0 = sim.neighbours().rebuild_count();
-        const auto t0 = std::chrono::steady_clock::now();
-        sim.run(steps);
-        const auto t1 = std::chrono::steady_clock::now();
-        const double s = std::chrono::duration<double>(t1 - t0).count();
-        fmt::print("state: {} ({} particles, L = {}, W = {}, theta = {})\n", state, n, setup.length, setup.width,
-                   setup.angle);
-        fmt::print("threads: {}  steps: {}  dt: {:g}  skin: {:g}\n", threads, steps, dt, skin);
-        fmt::print("contacts (last step): {} particle-particle, {} wall; {} pairs in the neighbour list\n",
-                   sim.contact_count(), sim.wall_contact_count(), sim.pairs().size());
-        fmt::print("neighbour-list rebuilds: {} (every {:.1f} steps)\n", sim.neighbours().rebuild_count() - rebuilds0,
-                   static_cast<double>(steps) / static_cast<double>(std::max<std::size_t>(1, sim.neighbours().rebuild_count() - rebuilds0)));
-        if (profile) {
-            const granular::StepProfile& q = sim.profile();
-            const double per = 1e6 / static_cast<double>(q.steps);
-            fmt::print("profile (us per step, thread 0; {} rebuilds):\n", q.rebuilds);
-            const std::pair<const char*, double> rows[] = {
-                {"begin pass (kick, drift, wrap, rebuild test)", q.begin_pass},
-                {"spatial sort", q.sort},
-                {"neighbour rebuild (+ wall lists, chunks)", q.neighbour_build},
-                {"neighbour update without rebuild", q.neighbour_check},
-                {"pairs (touch test + contact kernel)", q.pairs},
-                {"wait for the other threads", q.pair_wait},
-                {"adding recorded pair forces", q.pair_records},
-                {"wall contacts", q.walls},
-                {"end pass (kick, check sums)", q.end_pass},
-                {"wait for the other threads (end pass)", q.end_wait},
-                {"checks", q.checks}};
-            for (const auto& [name, t] : rows)
-                fmt::print("  {:<46} {:8.2f}  {:5.1f} %\n", name, t * per, 100.0 * t / q.total());
-        }
-        fmt::print("time per step: {:.3f} us\n", 1e6 * s / static_cast<double>(steps));
-        fmt::print("particle-steps/s: {:.4g}\n", static_cast<double>(n) * static_cast<double>(steps) / s);
+        const BenchOptions opt{state, steps, threads, dt, skin, profile, report};
+        if (law == "paper") run_benchmark<granular::ChuteSimulation>(opt);
+        else run_benchmark<granular::Simulator<granular::LammpsHookeHistory, granular::VerletList, granular::ChuteBoundary>>(opt);
     } catch (const std::exception& e) {
         fmt::print(stderr, "error: {}\n", e.what());
         return 1;

@@ -186,3 +186,62 @@ TEST_CASE("sphere on an incline: rolls without slip below tan(theta) = 3.5 mu, s
     const double th2 = 30.0 * std::numbers::pi / 180.0;
     CHECK(incline_acceleration(30.0, 0.1) == Approx(std::sin(th2) - 0.1 * std::cos(th2)).epsilon(0.01));
 }
+
+TEST_CASE("LAMMPS's form of the tangential law: the same analytic impacts", "[contact][lammps]") {
+    // LammpsHookeHistory (unclipped normal force, spring projected as in gran/hooke/history)
+    // obeys the analytic limits: e_t while sticking, the unclipped restitution e_n head-on, and in
+    // gross sliding Walton's ratio with the impulse of |F_n|: the attractive end of the unclipped
+    // contact also rubs. Per unit m v_n, int |F_n| dt = (1 - e_n) + 2 e_c, where e_c (the clipped
+    // restitution) is minus the normal velocity when F_n changes sign.
+    auto mat = paper_grain_wall();
+    const double dt = contact_duration(mat.normal_stiffness, mat.normal_restitution, 1.0) / 500.0;
+    mat.friction = 1e6;
+    for (double vt : {0.1, 1.0}) CHECK(wall_impact<LammpsHookeHistory>(1.0, vt, mat, dt).second == Approx(-0.35).margin(3e-3));
+    const double e = wall_impact<LammpsHookeHistory>(1.0, 0.0, mat, dt).first.restitution;
+    CHECK(e == Approx(0.8).margin(1e-3));  // first order in dt: +6e-4 at tc/500
+    CHECK(e == wall_impact<LinearSpringDashpotUnclipped>(1.0, 0.0, mat, dt).first.restitution);
+    mat.friction = 0.593;
+    const double impulse = (1.0 - mat.normal_restitution) + 2.0 * clipped_effective_restitution(mat.normal_restitution);
+    CHECK(wall_impact<LammpsHookeHistory>(1.0, 20.0, mat, dt).second ==
+          Approx(1.0 - 3.5 * mat.friction * impulse / 20.0).margin(1e-4));
+}
+
+TEMPLATE_TEST_CASE("Coulomb bound with an attractive normal force: |F_t| = mu |F_n|, against the slip",
+                   "[contact]", CoulombSpringDashpot, ProjectedCoulombSpringDashpot) {
+    // An unclipped normal force is attractive at the end of a contact; the bound is mu |F_n|
+    // and the friction still opposes the slip (it used to flip with the sign of F_n).
+    const typename TestType::parameters p{1e5, 10.0, 0.5};
+    const Vec3 n{0, 0, 1}, vt{2.0, 1.0, 0.0};
+    for (double fn : {3.0, -3.0}) {
+        Vec3 spring{1e-4, 0.0, 0.0};
+        const Vec3 f = TestType::force(p, n, vt, fn, 1.0, spring, 1e-5);
+        INFO("F_n = " << fn);
+        CHECK(norm(f) == Approx(0.5 * 3.0).epsilon(1e-12));
+        CHECK(dot(f, vt) < 0.0);
+        // the spring is consistent with the capped force: F_t = -k_t xi - gamma_t v_t
+        const Vec3 back = -p.stiffness * spring - p.damping_per_sqrt_mass * vt;
+        CHECK(norm(back - f) == Approx(0.0).margin(1e-9));
+    }
+}
+
+TEST_CASE("projected spring: sticking contact accumulates v_t dt; a tilted spring loses its normal part",
+          "[contact][lammps]") {
+    const ProjectedCoulombSpringDashpot::parameters p{2e4, 3.0, 1e6};
+    const Vec3 n{0, 0, 1}, vt{0.1, -0.2, 0.0};
+    const double dt = 1e-4;
+    Vec3 spring{};
+    for (int k = 0; k < 50; ++k) (void)ProjectedCoulombSpringDashpot::force(p, n, vt, 1.0, 1.0, spring, dt);
+    CHECK(norm(spring - (50 * dt) * vt) == Approx(0.0).margin(1e-15));
+    // LAMMPS projects (length not kept); the paper's law turns the spring (length kept)
+    Vec3 projected{3e-3, 0.0, 4e-3}, turned = projected;
+    const Vec3 f = ProjectedCoulombSpringDashpot::force(p, n, Vec3{}, 1.0, 1.0, projected, 0.0);
+    (void)CoulombSpringDashpot::force(p, n, Vec3{}, 1.0, 1.0, turned, 0.0);
+    CHECK(projected.x == Approx(3e-3).epsilon(1e-14));
+    CHECK(projected.z == 0.0);
+    CHECK(norm(f - Vec3{-p.stiffness * 3e-3, 0, 0}) == Approx(0.0).margin(1e-12));
+    CHECK(turned.x == Approx(5e-3).epsilon(1e-14));
+    // a zero spring over the bound (a new sliding contact at dt = 0, LAMMPS's setup) gives no force
+    Vec3 zero{};
+    const ProjectedCoulombSpringDashpot::parameters weak{2e4, 3.0, 0.1};
+    CHECK(ProjectedCoulombSpringDashpot::force(weak, n, vt, 1.0, 1.0, zero, 0.0) == Vec3{});
+}

@@ -23,7 +23,8 @@ struct Reference {
     std::set<std::pair<std::int64_t, std::int64_t>> contacts;
 };
 
-// Linear spring-dashpot with clipping and Coulomb friction for a fresh contact (spring = v_t dt).
+// Linear spring-dashpot with clipping and Coulomb friction for a fresh contact whose spring has
+// grown by v_t dt (dt = 0 in the evaluation at construction, which advances no spring).
 void reference_contact(const MaterialPair& m, double meff, const Vec3& n, double overlap, const Vec3& vrel,
                        double dt, Vec3& f, Vec3& ft) {
     const double pi2 = std::numbers::pi * std::numbers::pi;
@@ -91,17 +92,24 @@ TEST_CASE("first force evaluation equals an independent scalar O(N^2) reference"
     if (!std::ifstream(bench_path)) { WARN("shared bench state not found: " << bench_path); return; }
     auto s = setup_from_state_file(bench_path);
     const double dt = 2e-5;
-    const Reference ref = reference_forces(s.state.particles, s.materials, s.length, s.width, s.angle, dt);
+    // the state file carries no springs, and the evaluation at construction does not advance them
+    const Reference ref = reference_forces(s.state.particles, s.materials, s.length, s.width, s.angle, 0.0);
     ChuteSimulation sim(s.state.particles, ChuteBoundary(s.length, s.width, s.angle), s.materials,
                         SimulationOptions{dt}, VerletList(0.1));
     const auto& p = sim.particles();  // spatially sorted: match by id
     std::unordered_map<std::int64_t, std::size_t> input_index;
     for (std::size_t i = 0; i < s.state.particles.size(); ++i) input_index[s.state.particles.id[i]] = i;
     std::set<std::pair<std::int64_t, std::int64_t>> contacts;
-    for (std::size_t k = 0; k < sim.pairs().size(); ++k)
-        if (!(sim.pairs().history[k] == Vec3{}))
+    // the pairs of the simulator's list that overlap (the springs are all zero: nothing to tell
+    // touching pairs by); the reference set comes from all N^2 pairs
+    for (std::size_t k = 0; k < sim.pairs().size(); ++k) {
+        const std::size_t i = sim.pairs().first[k], j = sim.pairs().second[k];
+        Vec3 d = p.position(i) - p.position(j);
+        d.x -= s.length * std::round(d.x / s.length);
+        if (norm(d) < p.radius[i] + p.radius[j])
             contacts.insert({std::min(p.id[sim.pairs().first[k]], p.id[sim.pairs().second[k]]),
                              std::max(p.id[sim.pairs().first[k]], p.id[sim.pairs().second[k]])});
+    }
     REQUIRE(ref.contacts.size() > 1000);
     CHECK(sim.contact_count() == ref.contacts.size());
     CHECK(contacts == ref.contacts);

@@ -4,6 +4,7 @@
 #include <algorithm>
 
 #include <cmath>
+#include <map>
 #include <vector>
 
 #include <granular/chute.hpp>
@@ -215,6 +216,51 @@ TEST_CASE("run(n) equals n single steps bit for bit (the fused begin pass change
         CHECK(d.particles().x == e.particles().x);
         CHECK(d.particles().wz == e.particles().wz);
     }
+}
+
+TEST_CASE("refresh() re-evaluates the forces without advancing the springs", "[determinism]") {
+    // The springs grow by v_t dt once per step, in the step's own force evaluation. A second
+    // evaluation at the same state (refresh(), or the one at construction) must leave them as
+    // they are, up to the rounding of turning a spring that already lies in the tangent plane;
+    // it used to add another v_t dt (about 1e-6 D here). The forces themselves do change: the
+    // step evaluated the dashpots with the half-step velocities, refresh() with the current ones,
+    // and so does the spring of a sliding contact (xi = -(F_t + gamma_t v_t)/k_t): mu = 10 here.
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    auto grain = paper_grain_grain(), wall = paper_grain_wall();
+    grain.normal_restitution = 0.5;
+    grain.friction = wall.friction = 10.0;
+    auto sim = make_chute_simulation(c, MaterialTable(2, grain, wall), SimulationOptions{testing::settling_dt, 1, 50.0});
+    sim.run(12000);
+    REQUIRE(sim.contact_count() > 10);
+    REQUIRE(sim.wall_contact_count() > 5);
+    // refresh() rebuilds the neighbour list from the current positions: match springs by pair
+    std::map<std::pair<std::size_t, std::size_t>, Vec3> springs;
+    for (std::size_t k = 0; k < sim.pairs().size(); ++k)
+        if (!(sim.pairs().history[k] == Vec3{})) springs[{sim.pairs().first[k], sim.pairs().second[k]}] = sim.pairs().history[k];
+    const auto wall_springs = sim.wall_history();
+    sim.refresh();
+    double worst = 0, largest = 0;
+    std::size_t found = 0, changed = 0;
+    for (std::size_t k = 0; k < sim.pairs().size(); ++k) {
+        const auto it = springs.find({sim.pairs().first[k], sim.pairs().second[k]});
+        if (it == springs.end()) continue;
+        ++found;
+        worst = std::max(worst, norm(sim.pairs().history[k] - it->second));
+        if (norm(sim.pairs().history[k] - it->second) > 1e-15) ++changed;
+        largest = std::max(largest, norm(it->second));
+    }
+    CHECK(found == springs.size());
+    REQUIRE(found >= 10);
+    CHECK(largest > 1e-6);
+    // a contact whose clipped normal force is zero (separating) is sliding even at mu = 10: its
+    // spring follows the velocity; every other spring is unchanged (it used to change them all)
+    INFO(changed << " of " << found << " springs changed, by up to " << worst);
+    CHECK(changed * 4 <= found);
+    double worst_wall = 0;
+    for (std::size_t w = 0; w < wall_springs.size(); ++w)
+        for (std::size_t i = 0; i < wall_springs[w].size(); ++i)
+            worst_wall = std::max(worst_wall, norm(sim.wall_history()[w][i] - wall_springs[w][i]));
+    CHECK(worst_wall < 1e-15);
 }
 
 TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[checks]") {

@@ -107,7 +107,7 @@ public:
         if constexpr (requires { neighbours_.set_threads(options_.threads); }) neighbours_.set_threads(options_.threads);
         boundary_.wrap(p_);
         check_state();
-        compute_forces();
+        setup_evaluation();
         if (overlap_excess_ > 0.0) report_overlap();
         if (wall_overlap_excess_ > 0.0) report_wall_overlap();
         previous_kinetic_energy_ = kinetic_energy();
@@ -203,7 +203,7 @@ public:
     /// Recompute forces at the current state (after the state was edited by hand).
     void refresh() {
         neighbours_.invalidate();
-        compute_forces();
+        setup_evaluation();
         if (overlap_excess_ > 0.0) report_overlap();
         if (wall_overlap_excess_ > 0.0) report_wall_overlap();
         previous_kinetic_energy_ = kinetic_energy();  // the edited state is the new baseline
@@ -392,6 +392,16 @@ private:
         neighbours_.invalidate();
     }
 
+    /// Forces at the current state without advancing the contact histories (the tangential
+    /// springs see dt = 0: they are only turned into the tangent plane). The springs grow by
+    /// v_t dt once per step, in the step's own evaluation, as in LAMMPS's setup; an evaluation
+    /// at construction or after refresh() must not add a step's slip that never happened.
+    void setup_evaluation() {
+        history_dt_ = 0.0;
+        compute_forces();
+        history_dt_ = options_.time_step;
+    }
+
     /// Forces and torques at the current positions. With end_step, the integrator's end_step
     /// (and, with check, the check sums) run fused with the force pass, chunk by chunk.
     void compute_forces(bool end_step = false, bool check = false, bool begin_next = false) {
@@ -453,7 +463,7 @@ private:
         return {pairs_.first.data(), pairs_.second.data(), pairs_.history.data(), p_.x.data(), p_.y.data(),
                 p_.z.data(), p_.vx.data(), p_.vy.data(), p_.vz.data(), p_.wx.data(), p_.wy.data(), p_.wz.data(),
                 p_.radius.data(), p_.mass.data(), p_.species.data(), tables_.pair.data(), tables_.species_count,
-                domain.periods(), half_periods(domain), options_.time_step,
+                domain.periods(), half_periods(domain), history_dt_,
                 options_.max_overlap_fraction};
     }
 
@@ -850,7 +860,7 @@ private:
     void wall_forces(std::size_t c) noexcept {
         const auto walls = boundary_.walls();
         const std::size_t b = chunk_[c], e = chunk_[c + 1];
-        const double dt = options_.time_step;
+        const double dt = history_dt_;  // spring increment: 0 in a setup evaluation
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
         const double frac = options_.max_overlap_fraction;
@@ -1074,6 +1084,7 @@ private:
     double overlap_excess_ = -std::numeric_limits<double>::infinity();
     double wall_overlap_excess_ = -std::numeric_limits<double>::infinity();
     double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
+    double history_dt_ = 0.0;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
     double shortest_tc_ = 0.0;
 };
 

@@ -62,10 +62,17 @@ struct ContactLaw {
 using LinearSpringDashpot = ContactLaw<LinearNormal<normal_clipping::non_negative>, CoulombSpringDashpot>;
 /// Same without clipping (the normal force may become attractive at the end of a contact).
 using LinearSpringDashpotUnclipped = ContactLaw<LinearNormal<normal_clipping::none>, CoulombSpringDashpot>;
+/// LAMMPS's gran/hooke/history with dampflag 1 (and fix wall/gran hooke/history): unclipped
+/// normal force, tangential spring projected as LAMMPS does. With the coefficients of
+/// MaterialPair (k_t from the paper's relation, gamma_t with the 2/7 mass) it is the contact
+/// law of the header of ../shared/bench/chute35_mono_state.txt; for comparisons with LAMMPS
+/// (benchmarks/lammps/, tests/test_lammps_reference.cpp).
+using LammpsHookeHistory = ContactLaw<LinearNormal<normal_clipping::none>, ProjectedCoulombSpringDashpot>;
 /// Frictionless linear spring-dashpot (for gas tests and comparisons).
 using FrictionlessSpringDashpot = ContactLaw<LinearNormal<normal_clipping::none>, Frictionless>;
 
 static_assert(ContactModel<LinearSpringDashpot>);
 static_assert(ContactModel<FrictionlessSpringDashpot>);
+static_assert(ContactModel<LammpsHookeHistory>);
 
 } // namespace granular
