@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <set>
 #include <utility>
@@ -141,6 +142,54 @@ TEST_CASE("Verlet rebuild test is conservative with single-precision reference p
         CHECK_FALSE(vl.moved_beyond_half_skin(q, open, 0, q.size()));
         CHECK_FALSE(vl.update(q, open, l));
     }
+}
+
+TEST_CASE("Verlet list in the moving frame: a uniform drift along a periodic axis needs no rebuild",
+          "[neighbour]") {
+    // Distances do not change when all particles move by the same U along the periodic axis,
+    // so the rebuild test measures displacements from the flow (see verlet_list.hpp). Here the
+    // grains drift by 0.05 D per update, 10 D in all (past L/2: the wrap of x and of U), each with
+    // a fixed offset of up to 0.03 D per axis: the list must never be rebuilt and must hold every
+    // contact of the all-pairs reference at every update; a grain moving skin/2 against the
+    // flow, or across it, forces a rebuild.
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const auto p = random_particles(400, chute, 7, 8.0);
+    VerletList vl(0.3);
+    PairList list;
+    REQUIRE(vl.update(p, chute, list));
+    random_engine rng(5);
+    std::vector<Vec3> offset(p.size());
+    for (auto& o : offset) o = {uniform(rng, -0.03, 0.03), uniform(rng, -0.03, 0.03), uniform(rng, -0.03, 0.03)};
+    auto q = p;
+    auto place = [&](int t) {
+        for (std::size_t i = 0; i < q.size(); ++i) {
+            const double x = p.x[i] + offset[i].x + 0.05 * t;
+            q.x[i] = x - 12.0 * std::floor(x / 12.0);
+            q.y[i] = p.y[i] + offset[i].y;
+            q.z[i] = p.z[i] + offset[i].z;
+        }
+    };
+    std::size_t mismatches = 0;
+    for (int t = 1; t <= 200; ++t) {
+        place(t);
+        CHECK_FALSE(vl.update(q, chute, list));
+        PairList ref;
+        AllPairs().update(q, chute, ref);
+        if (contact_set(q, chute, list) != contact_set(q, chute, ref)) ++mismatches;
+    }
+    CHECK(mismatches == 0);
+    CHECK(vl.rebuild_count() == 1);
+    CHECK(std::abs(vl.frame_shift()[0] - (10.05 - 12.0)) < 0.06);  // U wrapped into [-L/2, L/2]
+    CHECK(vl.frame_shift()[1] == 0.0);                              // no shift across the flow
+    auto against = q;
+    against.x[3] = q.x[3] - 0.2;  // 0.2 back against the flow: beyond skin/2 = 0.15 from U
+    CHECK(vl.update(against, chute, list));
+    place(200);
+    REQUIRE(vl.update(q, chute, list));  // fresh build at the drifted positions
+    place(201);
+    auto across = q;
+    across.y[5] += 0.2;
+    CHECK(vl.update(across, chute, list));
 }
 
 TEST_CASE("periodic length shorter than two cutoffs is rejected", "[neighbour]") {

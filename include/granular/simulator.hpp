@@ -344,6 +344,7 @@ private:
                 for (std::size_t c = 0; c <= T; ++c) chunk_[c] = n * c / T;
             }
             moved_.assign(T, 0);
+            if (scratch_.size() < T) scratch_.resize(T);
             const Domain domain = boundary_.domain();
             for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain); });
             moved_known_ = RangedNeighbourSearch<Neighbours>;
@@ -358,12 +359,15 @@ private:
         if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             bool moved = false;
+            CheckSums& sums = scratch_[c].checks;
+            reset_position_sums(sums);
             for (std::size_t s = b; s < e; s += block_size) {
                 const std::size_t f = std::min(e, s + block_size);
                 integrator_.begin_step(p_, dt, s, f);
                 boundary_.wrap(p_, s, f);
                 if constexpr (RangedNeighbourSearch<Neighbours>)
                     moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
+                add_position_sums(s, f, sums);
             }
             moved_[c] = moved ? 1 : 0;
         }
@@ -543,10 +547,17 @@ private:
         std::uint32_t i;
         Vec3 force, n_cross_ft;
     };
+    /// Run-time check sums of a chunk. The position sums come from the begin pass, right after
+    /// the drift while the positions are in cache (positions do not change until the check; a
+    /// sort only permutes them, and these sums do not depend on the order); the velocity sums
+    /// from the end pass, after the kick.
     struct CheckSums {
-        double finite = 0.0, kinetic = 0.0;
-        std::vector<double> closest;  ///< per wall: smallest signed distance of a centre
+        double finite = 0.0, kinetic = 0.0;  ///< end pass: sum of w (finiteness), 2 x kinetic energy
+        double position_finite = 0.0;        ///< begin pass: sum of x + y + z (finiteness)
+        std::vector<double> closest;         ///< begin pass, per wall: smallest signed distance of a centre
     };
+    /// The begin pass computes the position sums (else the end pass of a check step does).
+    static constexpr bool positions_summed_in_begin_pass = RangedIntegrator<Integ> && RangedBoundary<Bound>;
     /// Per chunk of particles: the records of the threaded pass and the chunk's reductions;
     /// aligned to cache lines so that threads never write to the same line.
     struct alignas(64) ChunkScratch {
@@ -615,7 +626,10 @@ private:
             const std::size_t reserve = np / (8 * C) + 64;
             for (auto& s : scratch_) { s.local.reserve(reserve); s.rows.reserve(reserve); s.remote.reserve(reserve / 4); }
         }
-        for (auto& s : scratch_) s.checks.closest.assign(boundary_.walls().size(), 0.0);
+        // sized here (no allocation in the parallel passes); the values of this step's begin pass stay
+        for (auto& s : scratch_)
+            if (s.checks.closest.size() != boundary_.walls().size())
+                s.checks.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
 
     /// The pairs of chunk c: mark touching, evaluate them, and either add the forces at once
@@ -702,11 +716,17 @@ private:
         if constexpr (RangedIntegrator<Integ>) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             CheckSums& sums = scratch_[c].checks;
-            if (check) reset_check_sums(sums);
+            if (check) {
+                reset_velocity_sums(sums);
+                if constexpr (!positions_summed_in_begin_pass) reset_position_sums(sums);
+            }
             for (std::size_t s = b; s < e; s += block_size) {
                 const std::size_t f = std::min(e, s + block_size);
                 integrator_.end_step(p_, options_.time_step, s, f);
-                if (check) add_check_sums(s, f, sums);
+                if (check) {
+                    add_velocity_sums(s, f, sums);
+                    if constexpr (!positions_summed_in_begin_pass) add_position_sums(s, f, sums);
+                }
             }
         }
     }
@@ -895,24 +915,19 @@ private:
         scratch_[c].wall_excess = excess;
     }
 
-    void reset_check_sums(CheckSums& s) const {
-        s.finite = s.kinetic = 0.0;
+    void reset_position_sums(CheckSums& s) const {
+        s.position_finite = 0.0;
         s.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
-    /// Sums for the checks over particles [b, e): a finiteness sum of positions and angular
-    /// velocities, 2 x kinetic energy, and per wall the smallest signed distance of a centre.
-    void add_check_sums(std::size_t b, std::size_t e, CheckSums& s) const noexcept {
-        double sum = 0.0, ke = 0.0;
-        const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data(), *m = p_.mass.data();
-        const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
-        const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
-#pragma omp simd reduction(+ : sum, ke)
-        for (std::size_t i = b; i < e; ++i) {
-            sum += x[i] + y[i] + z[i] + wx[i] + wy[i] + wz[i];
-            ke += m[i] * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
-        }
-        s.finite += sum;
-        s.kinetic += ke;
+    void reset_velocity_sums(CheckSums& s) const noexcept { s.finite = s.kinetic = 0.0; }
+    /// Over particles [b, e): a finiteness sum of the positions and, per wall, the smallest
+    /// signed distance of a centre.
+    void add_position_sums(std::size_t b, std::size_t e, CheckSums& s) const noexcept {
+        double sum = 0.0;
+        const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
+#pragma omp simd reduction(+ : sum)
+        for (std::size_t i = b; i < e; ++i) sum += x[i] + y[i] + z[i];
+        s.position_finite += sum;
         const auto walls = boundary_.walls();
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
@@ -924,6 +939,21 @@ private:
             s.closest[w] = closest;
         }
     }
+    /// Over particles [b, e): a finiteness sum of the angular velocities and 2 x kinetic energy
+    /// (a non-finite velocity makes the kinetic energy non-finite).
+    void add_velocity_sums(std::size_t b, std::size_t e, CheckSums& s) const noexcept {
+        double sum = 0.0, ke = 0.0;
+        const double* m = p_.mass.data();
+        const double *vx = p_.vx.data(), *vy = p_.vy.data(), *vz = p_.vz.data();
+        const double *wx = p_.wx.data(), *wy = p_.wy.data(), *wz = p_.wz.data();
+#pragma omp simd reduction(+ : sum, ke)
+        for (std::size_t i = b; i < e; ++i) {
+            sum += wx[i] + wy[i] + wz[i];
+            ke += m[i] * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
+        }
+        s.finite += sum;
+        s.kinetic += ke;
+    }
 
     /// Check sums of all chunks in chunk order; ke is the kinetic energy.
     void reduce_check_sums(double& sum, double& ke, double* closest, std::size_t walls) const noexcept {
@@ -931,7 +961,7 @@ private:
         ke = 0.0;
         for (std::size_t w = 0; w < walls; ++w) closest[w] = std::numeric_limits<double>::infinity();
         for (const ChunkScratch& c : scratch_) {
-            sum += c.checks.finite;
+            sum += c.checks.finite + c.checks.position_finite;
             ke += c.checks.kinetic;
             for (std::size_t w = 0; w < walls && w < c.checks.closest.size(); ++w)
                 closest[w] = std::min(closest[w], c.checks.closest[w]);
@@ -964,8 +994,12 @@ private:
         const std::size_t n = p_.size();
         if (!sums_ready || scratch_.empty()) {
             if (scratch_.empty()) scratch_.resize(1);
-            for (auto& c : scratch_) reset_check_sums(c.checks);
-            add_check_sums(0, n, scratch_[0].checks);
+            for (auto& c : scratch_) {
+                reset_position_sums(c.checks);
+                reset_velocity_sums(c.checks);
+            }
+            add_position_sums(0, n, scratch_[0].checks);
+            add_velocity_sums(0, n, scratch_[0].checks);
         }
         double sum = 0.0, ke = 0.0;
         std::vector<double>& closest = closest_scratch_;

@@ -2,7 +2,18 @@
 // Verlet list: pairs within r_i + r_j + skin, built with linked cells, rebuilt only when
 // some particle has moved more than skin/2 since the last build (then no pair can have
 // closed the skin unseen). Displacements use the minimum image on periodic axes.
+//
+// Moving frame: a distance |x_i - x_j| (minimum image) changes by at most |D_i - U| + |D_j - U|
+// for ANY common shift U along the periodic axes (D = displacement since the build), and
+// shifts along periodic axes change no distance to a wall (walls are normal to non-periodic
+// axes). So the test uses max_i |D_i - U| <= skin/2 with U the displacement of the flow:
+// in a chute flowing at 9.5 sqrt(gD) with grains from 1.7 to 12 sqrt(gD), U removes the mean
+// advection and the list lives about twice as long. U is estimated from a fixed sample of
+// grains (every 16th: the midrange of their displacements, extrapolated by one step); it only
+// decides how often the list is rebuilt, never whether a pair is missed.
 #include <algorithm>
+#include <array>
+#include <limits>
 #include <cmath>
 #include <vector>
 
@@ -25,13 +36,19 @@ public:
     /// As update(), with the displacement test already done by the caller (fused into its own
     /// pass over the particles): `moved` = moved_beyond_half_skin over all particles.
     bool update(const ParticleData& p, const Domain& d, PairList& list, bool moved) {
-        if (!stale_ && p.size() == x0_.size() && !moved) return false;
+        if (!stale_ && p.size() == x0_.size() && !moved) {
+            estimate_shift(p, d);
+            return false;
+        }
         grid_.build_pairs(p, d, skin_, list);
         store_reference(p);
+        shift_ = predicted_ = last_ = {0.0, 0.0, 0.0};
         stale_ = false;
         ++rebuilds_;
         return true;
     }
+    /// The frame shift U [D] the next rebuild test subtracts (zero on non-periodic axes).
+    [[nodiscard]] const std::array<double, 3>& frame_shift() const noexcept { return shift_; }
     void invalidate() noexcept { stale_ = true; }
     [[nodiscard]] std::size_t rebuild_count() const noexcept { return rebuilds_; }
     [[nodiscard]] double skin() const noexcept { return skin_; }
@@ -55,10 +72,11 @@ public:
         const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
         const float *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
         const bool px = d.periodic[0], py = d.periodic[1], pz = d.periodic[2];
+        const double ux = shift_[0], uy = shift_[1], uz = shift_[2];  // 0 on non-periodic axes
 #pragma omp simd reduction(max : max2)
         for (std::size_t i = b; i < e; ++i) {
-            double dx = x[i] - static_cast<double>(x0[i]), dy = y[i] - static_cast<double>(y0[i]),
-                   dz = z[i] - static_cast<double>(z0[i]);
+            double dx = x[i] - static_cast<double>(x0[i]) - ux, dy = y[i] - static_cast<double>(y0[i]) - uy,
+                   dz = z[i] - static_cast<double>(z0[i]) - uz;
             if (px) dx = wrapped_difference<true>(dx, L[0], hx);
             if (py) dy = wrapped_difference<true>(dy, L[1], hy);
             if (pz) dz = wrapped_difference<true>(dz, L[2], hz);
@@ -68,6 +86,32 @@ public:
     }
 
 private:
+    /// Shift for the next test: per periodic axis, the displacement of the flow now (the
+    /// shift this step's test used, corrected by the midrange of the deviations of every 16th
+    /// particle from it), extrapolated by one step. The flow's displacement is kept unwrapped
+    /// (the deviations are small, so a drift past L/2 is followed); the test gets it wrapped.
+    void estimate_shift(const ParticleData& p, const Domain& d) noexcept {
+        const auto L = d.periods();
+        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
+        const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
+        for (int a = 0; a < 3; ++a) {
+            if (!d.periodic[a] || p.size() == 0) continue;
+            double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+            const double* x = coord[a]->data();
+            const float* x0 = ref[a]->data();
+            for (std::size_t i = 0; i < p.size(); i += 16) {
+                const double dev =
+                    wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
+                lo = std::min(lo, dev);
+                hi = std::max(hi, dev);
+            }
+            const double now = predicted_[a] + 0.5 * (lo + hi);
+            predicted_[a] = 2.0 * now - last_[a];
+            last_[a] = now;
+            shift_[a] = predicted_[a] - L[a] * std::nearbyint(predicted_[a] / L[a]);  // |U| <= L/2
+        }
+    }
+
     /// Reference positions in single precision (12 B per particle instead of 24). Rounding
     /// moves a reference by at most |x| 2^-24 per axis, so the test rebuilds when the computed
     /// displacement exceeds skin/2 - eps, eps = 2^-24 |(max|x|, max|y|, max|z|)|: it never
@@ -94,6 +138,9 @@ private:
 
     double skin_;
     double limit2_ = 0.0;
+    std::array<double, 3> shift_{};      ///< U of the next test, wrapped into [-L/2, L/2] [D]
+    std::array<double, 3> predicted_{};  ///< the same, unwrapped
+    std::array<double, 3> last_{};       ///< the flow's displacement at the last update, unwrapped
     bool stale_ = true;
     std::size_t rebuilds_ = 0;
     CellGrid grid_;
