@@ -245,7 +245,7 @@ public:
         neighbours_.invalidate();
         chunk_.clear();
         was_touching_.clear();
-        begun_ = false;
+        begun_ = forces_seeded_ = false;
         previous_kinetic_energy_ = kinetic_energy();
         check_state();
     }
@@ -348,6 +348,7 @@ private:
             const Domain domain = boundary_.domain();
             for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain); });
             moved_known_ = RangedNeighbourSearch<Neighbours>;
+            forces_seeded_ = true;
         } else {
             integrator_.begin_step(p_, dt);
             boundary_.wrap(p_);
@@ -368,6 +369,7 @@ private:
                 if constexpr (RangedNeighbourSearch<Neighbours>)
                     moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
                 add_position_sums(s, f, sums);
+                body_forces(s, f);  // the next force evaluation starts from m g (forces_seeded_)
             }
             moved_[c] = moved ? 1 : 0;
         }
@@ -636,9 +638,16 @@ private:
     /// (Buffered = false: one chunk, serial) or record them for the second pass.
     template <unsigned Periodic, bool Buffered>
     void pair_rows(const PairView& v, std::size_t c) noexcept {
-        const std::size_t kb = pair_chunk_[c], ke = pair_chunk_[c + 1], e = chunk_[c + 1];
         ChunkScratch& s = scratch_[c];
         if constexpr (Buffered) { s.local.clear(); s.remote.clear(); s.rows.clear(); }
+        s.contacts = 0;
+        s.excess = -std::numeric_limits<double>::infinity();
+        pair_rows<Periodic, Buffered>(v, pair_chunk_[c], pair_chunk_[c + 1], chunk_[c + 1], s);
+    }
+    /// The rows in pairs [kb, ke) (whole rows); e = end of the chunk's particles. Adds to the
+    /// chunk's contact count and overlap excess.
+    template <unsigned Periodic, bool Buffered>
+    void pair_rows(const PairView& v, std::size_t kb, std::size_t ke, std::size_t e, ChunkScratch& s) noexcept {
         mark_touching<Periodic>(v, kb, ke);
         const std::uint8_t* touching = touching_.data();
         std::uint8_t* was = was_touching_.data();
@@ -686,8 +695,8 @@ private:
             row_t += nxf;
         }
         flush();
-        s.contacts = contacts;
-        s.excess = excess;
+        s.contacts += contacts;
+        s.excess = std::max(s.excess, excess);
     }
 
     /// Second pass of the threaded pair loop for chunk c (see above).
@@ -713,20 +722,23 @@ private:
 
     /// integrator.end_step and the check sums for chunk c, cache-blocked.
     void finish_chunk(std::size_t c, bool check) noexcept {
+        const std::size_t b = chunk_[c], e = chunk_[c + 1];
+        CheckSums& sums = scratch_[c].checks;
+        if (check) start_end_sums(sums);
+        for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums);
+    }
+    /// Reset the sums the end pass of a check step computes.
+    void start_end_sums(CheckSums& sums) const {
+        reset_velocity_sums(sums);
+        if constexpr (!positions_summed_in_begin_pass) reset_position_sums(sums);
+    }
+    /// End kick of particles [b, e) (one cache block) and, on a check step, their sums.
+    void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums) noexcept {
         if constexpr (RangedIntegrator<Integ>) {
-            const std::size_t b = chunk_[c], e = chunk_[c + 1];
-            CheckSums& sums = scratch_[c].checks;
+            integrator_.end_step(p_, options_.time_step, b, e);
             if (check) {
-                reset_velocity_sums(sums);
-                if constexpr (!positions_summed_in_begin_pass) reset_position_sums(sums);
-            }
-            for (std::size_t s = b; s < e; s += block_size) {
-                const std::size_t f = std::min(e, s + block_size);
-                integrator_.end_step(p_, options_.time_step, s, f);
-                if (check) {
-                    add_velocity_sums(s, f, sums);
-                    if constexpr (!positions_summed_in_begin_pass) add_position_sums(s, f, sums);
-                }
+                add_velocity_sums(b, e, sums);
+                if constexpr (!positions_summed_in_begin_pass) add_position_sums(b, e, sums);
             }
         }
     }
@@ -737,22 +749,44 @@ private:
         const PairView v = pair_view(domain);
         const std::size_t C = chunk_.size() - 1;
         const bool prof = options_.profile;
+        const bool seeded = forces_seeded_;  // the begin pass already set F = m g, T = 0
+        forces_seeded_ = false;
         const double dt = options_.time_step;
         if (C == 1) {
-            const double t0 = profile_now();
-            body_forces(0, p_.size());
-            pair_rows<Periodic, false>(v, 0);
-            const double t1 = profile_now();
-            wall_forces(0);
-            const double t2 = profile_now();
-            if (end_step) finish_chunk(0, check);
+            // one sweep per cache block: its rows (every particle of the block is then complete
+            // as far as pairs go: a pair adds to `second` > `first` only), its wall contacts, its
+            // end kick and check sums; the same additions in the same order as chunk by chunk
+            const std::size_t n = p_.size();
+            double t_pairs = profile_now(), t_walls = 0.0, t_end = 0.0;
+            if (!seeded) body_forces(0, n);
+            ChunkScratch& s = scratch_[0];
+            s.contacts = s.wall_contacts = 0;
+            s.excess = s.wall_excess = -std::numeric_limits<double>::infinity();
+            if (end_step && check) start_end_sums(s.checks);
+            const auto* first = pairs_.first.data();
+            std::size_t kb = 0;
+            for (std::size_t b = 0; b < n; b += block_size) {
+                const std::size_t e = std::min(n, b + block_size);
+                const auto ke = static_cast<std::size_t>(
+                    std::lower_bound(first + kb, first + pairs_.size(), e) - first);
+                pair_rows<Periodic, false>(v, kb, ke, n, s);
+                kb = ke;
+                const double t1 = profile_now();
+                wall_forces(b, e, s.wall_contacts, s.wall_excess);
+                const double t2 = profile_now();
+                if (end_step) end_block(b, e, check, s.checks);
+                const double t3 = profile_now();
+                t_walls += t2 - t1;
+                t_end += t3 - t2;
+                t_pairs += t3 - t1;
+            }
             const double t3 = profile_now();
             begun_ = end_step && begin_next && (!check || checks_pass());
             if (begun_) begin_chunk(0, dt, domain);
             if (prof) {
-                profile_.pairs += t1 - t0;
-                profile_.walls += t2 - t1;
-                profile_.end_pass += t3 - t2;
+                profile_.pairs += t3 - t_pairs;
+                profile_.walls += t_walls;
+                profile_.end_pass += t_end;
                 profile_.begin_pass += profile_now() - t3;
             }
         } else {
@@ -764,7 +798,7 @@ private:
                 const double t0 = wall_clock();
                 for (std::size_t c = tid; c < C; c += nt) {
                     const double a = wall_clock();
-                    body_forces(chunk_[c], chunk_[c + 1]);
+                    if (!seeded) body_forces(chunk_[c], chunk_[c + 1]);
                     pair_rows<Periodic, true>(v, c);
                     scratch_[c].busy += wall_clock() - a;
                 }
@@ -813,6 +847,7 @@ private:
                 }
             }
         }
+        forces_seeded_ = begun_;  // a fused begin pass seeded the next evaluation's forces
         contacts_ = wall_contacts_ = 0;
         for (const ChunkScratch& s : scratch_) {
             contacts_ += s.contacts;
@@ -878,11 +913,16 @@ private:
 
     /// Wall contacts of the particles of chunk c (each wall's candidates in that chunk).
     void wall_forces(std::size_t c) noexcept {
-        const auto walls = boundary_.walls();
-        const std::size_t b = chunk_[c], e = chunk_[c + 1];
-        const double dt = history_dt_;  // spring increment: 0 in a setup evaluation
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
+        wall_forces(chunk_[c], chunk_[c + 1], contacts, excess);
+        scratch_[c].wall_contacts = contacts;
+        scratch_[c].wall_excess = excess;
+    }
+    /// Wall contacts of particles [b, e); adds to the contact count and the overlap excess.
+    void wall_forces(std::size_t b, std::size_t e, std::size_t& contacts, double& excess) noexcept {
+        const auto walls = boundary_.walls();
+        const double dt = history_dt_;  // spring increment: 0 in a setup evaluation
         const double frac = options_.max_overlap_fraction;
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
@@ -911,8 +951,6 @@ private:
                 p_.tx[i] -= r * nxf.x; p_.ty[i] -= r * nxf.y; p_.tz[i] -= r * nxf.z;
             }
         }
-        scratch_[c].wall_contacts = contacts;
-        scratch_[c].wall_excess = excess;
     }
 
     void reset_position_sums(CheckSums& s) const {
@@ -1118,7 +1156,9 @@ private:
     double overlap_excess_ = -std::numeric_limits<double>::infinity();
     double wall_overlap_excess_ = -std::numeric_limits<double>::infinity();
     double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
-    double history_dt_ = 0.0;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
+    double history_dt_ = 0.0;
+    /// The begin pass set F = m g and T = 0 for the coming force evaluation (skip body_forces).
+    bool forces_seeded_ = false;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
     double shortest_tc_ = 0.0;
 };
 
