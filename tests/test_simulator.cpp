@@ -311,6 +311,31 @@ TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[ch
         CHECK(a.particles().z == b.particles().z);
         CHECK(a.particles().vz == b.particles().vz);
     }
+    SECTION("an escape inside run() is reported at its own step, as step by step") {
+        // one grain flying at the side wall y = 0: 0.6 D from it after the first drift, through
+        // it (y = -1.8) after the second. In run() the second drift runs in the force pass of
+        // step 1, after step 1 passed its checks; it must not be charged to step 1.
+        ParticleData p;
+        p.add(1, 0.5, 1.0, {3.0, 3.0, 2.0}, {0.0, -1.2e5, 0.0});
+        const ChuteBoundary box(6, 6, 0);
+        const MaterialTable m(1, paper_grain_grain(), paper_grain_wall());
+        p.add(2, 0.5, 1.0, {1.0, 4.0, 2.0});  // a second grain at rest: a chunk per thread
+        for (int threads : {1, 2}) {
+            SimulationOptions o;
+            o.threads = threads;
+            Simulator<LinearSpringDashpot, VerletList, ChuteBoundary> a(p, box, m, o);
+            Simulator<LinearSpringDashpot, VerletList, ChuteBoundary> b(p, box, m, o);
+            std::string in_run, stepwise;
+            try { a.run(5); } catch (const simulation_error& e) { in_run = e.what(); }
+            for (int s = 0; s < 5 && stepwise.empty(); ++s) {
+                try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+            }
+            INFO("threads " << threads);
+            CHECK_THAT(in_run, Catch::Contains("escaped through the side wall y = 0") && Catch::Contains("at step 2"));
+            CHECK(in_run == stepwise);
+            CHECK(a.particles().y == b.particles().y);
+        }
+    }
     SECTION("a normal flow trips nothing") {
         auto sim = make_chute_simulation(c);
         CHECK_NOTHROW(sim.run(20000));

@@ -141,7 +141,10 @@ private:
         time_ = static_cast<double>(step_) * dt + time_origin_;
         if (check) {
             const double t1 = profile_now();
-            check_state(fused);
+            // a fused begin pass ran only after checks_pass() held for this step, and it has
+            // since put the next step's positions into the position sums: accept this step
+            if (begun_) accept_checked_step();
+            else check_state(fused);
             if (options_.profile) profile_.checks += profile_now() - t1;
         }
         if (options_.profile) ++profile_.steps;
@@ -1080,6 +1083,15 @@ private:
                 step_, time_, ke, previous_kinetic_energy_, options_.kinetic_energy_growth, p_.id[worst], worst,
                 std::sqrt(v2max)));
         }
+        previous_kinetic_energy_ = ke;
+    }
+
+    /// After checks_pass() held inside the force pass: the kinetic-energy baseline of the next
+    /// check is this step's (the velocity sums are still this step's).
+    void accept_checked_step() noexcept {
+        double sum = 0.0, ke = 0.0;
+        closest_scratch_.resize(boundary_.walls().size());
+        reduce_check_sums(sum, ke, closest_scratch_.data(), closest_scratch_.size());
         previous_kinetic_energy_ = ke;
     }
 
