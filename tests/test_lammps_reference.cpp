@@ -10,7 +10,8 @@
 // (benchmarks/lammps/state_to_lammps.py: thermo every 100 steps, %.15g). A two-rank run of LAMMPS
 // differs from the one-rank run in the 15th digit; the tolerance 1e-12 leaves room for that and
 // for the order of the sums, and nothing else: the paper's law (normal force clipped at zero,
-// spring turned rather than projected) already differs by 4e-7 after 100 steps.
+// spring turned rather than projected) already differs by 5e-7 (translational) and 4e-5
+// (rotational kinetic energy) after 100 steps.
 #include <catch2/catch.hpp>
 
 #include <granular/bench_state.hpp>

@@ -9,7 +9,7 @@
 // axes). So the test uses max_i |D_i - U| <= skin/2 with U the displacement of the flow:
 // in a chute flowing at 9.5 sqrt(gD) with grains from 1.7 to 12 sqrt(gD), U removes the mean
 // advection and the list lives about twice as long. U is estimated from a fixed sample of
-// grains (every 16th: the midrange of their displacements, extrapolated by one step); it only
+// grains (every 61st: the midrange of their displacements, extrapolated by one step); it only
 // decides how often the list is rebuilt, never whether a pair is missed.
 #include <algorithm>
 #include <array>
@@ -86,8 +86,11 @@ public:
     }
 
 private:
+    /// Every this many particles enter the shift estimate; prime, so that the sample does not
+    /// alias with the period of the spatial sort.
+    static constexpr std::size_t sample_stride = 61;
     /// Shift for the next test: per periodic axis, the displacement of the flow now (the
-    /// shift this step's test used, corrected by the midrange of the deviations of every 16th
+    /// shift this step's test used, corrected by the midrange of the deviations of every 61st
     /// particle from it), extrapolated by one step. The flow's displacement is kept unwrapped
     /// (the deviations are small, so a drift past L/2 is followed); the test gets it wrapped.
     void estimate_shift(const ParticleData& p, const Domain& d) noexcept {
@@ -99,7 +102,7 @@ private:
             double lo = std::numeric_limits<double>::infinity(), hi = -lo;
             const double* x = coord[a]->data();
             const float* x0 = ref[a]->data();
-            for (std::size_t i = 0; i < p.size(); i += 16) {
+            for (std::size_t i = 0; i < p.size(); i += sample_stride) {
                 const double dev =
                     wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
                 lo = std::min(lo, dev);
