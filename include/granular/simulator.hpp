@@ -793,6 +793,7 @@ private:
                 profile_.begin_pass += profile_now() - t3;
             }
         } else {
+            bool verdict = false;  // shared: the checks of this step, judged by one thread
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
@@ -826,8 +827,13 @@ private:
                 const double t6 = wall_clock();
                 bool begin = end_step && begin_next;
                 if (begin && check) {
+                    // one thread judges, after every chunk's sums are in; the others wait at the
+                    // end of `single` before reading the verdict: no thread may start its begin
+                    // pass (which rewrites its position sums) while the sums are being read
 #pragma omp barrier
-                    begin = checks_pass();  // the same verdict in every thread
+#pragma omp single
+                    verdict = checks_pass();
+                    begin = verdict;  // the same verdict in every thread
                 }
                 const double t7 = wall_clock();
                 if (begin)
