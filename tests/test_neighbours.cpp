@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <set>
@@ -190,6 +191,29 @@ TEST_CASE("Verlet list in the moving frame: a uniform drift along a periodic axi
     auto across = q;
     across.y[5] += 0.2;
     CHECK(vl.update(across, chute, list));
+}
+
+TEST_CASE("no frame shift along an axis that a wall is normal to", "[neighbour]") {
+    // The simulator forbids the shift across its walls (the wall candidate lists need the
+    // displacements relative to the wall): the chute's walls are normal to y and z, so only x
+    // may shift; a list told that x has a wall too rebuilds under a uniform drift along x.
+    const ChuteParameters c = testing::settling_bed(6, 6, 1);
+    auto sim = make_chute_simulation(c);
+    CHECK(sim.neighbours().frame_shift_allowed() == std::array<bool, 3>{true, false, false});
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const auto p = random_particles(200, chute, 3, 8.0);
+    VerletList vl(0.3);
+    vl.allow_frame_shift({false, true, true});
+    PairList list;
+    REQUIRE(vl.update(p, chute, list));
+    auto q = p;
+    bool rebuilt = false;
+    for (int t = 1; t <= 10 && !rebuilt; ++t) {
+        for (std::size_t i = 0; i < q.size(); ++i) q.x[i] = std::fmod(p.x[i] + 0.05 * t, 12.0);
+        rebuilt = vl.update(q, chute, list);
+    }
+    CHECK(rebuilt);
+    CHECK(vl.frame_shift()[0] == 0.0);
 }
 
 TEST_CASE("periodic length shorter than two cutoffs is rejected", "[neighbour]") {

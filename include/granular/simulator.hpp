@@ -105,6 +105,11 @@ public:
         wall_candidates_.assign(boundary_.walls().size(), {});
         wall_spring_.assign(boundary_.walls().size(), {});
         if constexpr (requires { neighbours_.set_threads(options_.threads); }) neighbours_.set_threads(options_.threads);
+        if constexpr (requires { neighbours_.allow_frame_shift(std::array<bool, 3>{}); }) {
+            std::array<bool, 3> axes{true, true, true};  // no frame shift across a wall
+            for (const Wall& w : boundary_.walls()) axes[static_cast<std::size_t>(w.axis)] = false;
+            neighbours_.allow_frame_shift(axes);
+        }
         boundary_.wrap(p_);
         check_state();
         setup_evaluation();

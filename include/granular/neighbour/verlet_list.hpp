@@ -5,8 +5,9 @@
 //
 // Moving frame: a distance |x_i - x_j| (minimum image) changes by at most |D_i - U| + |D_j - U|
 // for ANY common shift U along the periodic axes (D = displacement since the build), and
-// shifts along periodic axes change no distance to a wall (walls are normal to non-periodic
-// axes). So the test uses max_i |D_i - U| <= skin/2 with U the displacement of the flow:
+// shifts along periodic axes change no distance to a wall normal to another axis. The
+// simulator allows the shift only on periodic axes that no wall is normal to
+// (allow_frame_shift); a list used on its own shifts on every periodic axis. So the test uses max_i |D_i - U| <= skin/2 with U the displacement of the flow:
 // in a chute flowing at 9.5 sqrt(gD) with grains from 1.7 to 12 sqrt(gD), U removes the mean
 // advection and the list lives about twice as long. U is estimated from a fixed sample of
 // grains (every 61st: the midrange of their displacements, extrapolated by one step); it only
@@ -49,6 +50,15 @@ public:
     }
     /// The frame shift U [D] the next rebuild test subtracts (zero on non-periodic axes).
     [[nodiscard]] const std::array<double, 3>& frame_shift() const noexcept { return shift_; }
+    /// Axes along which the test may use a frame shift (it also needs the axis periodic). A
+    /// wall normal to an axis forbids it: the wall's contact candidates need the grains'
+    /// displacements relative to the wall.
+    void allow_frame_shift(const std::array<bool, 3>& axes) noexcept {
+        shift_allowed_ = axes;
+        shift_ = predicted_ = last_ = {0.0, 0.0, 0.0};
+        stale_ = true;
+    }
+    [[nodiscard]] const std::array<bool, 3>& frame_shift_allowed() const noexcept { return shift_allowed_; }
     void invalidate() noexcept { stale_ = true; }
     [[nodiscard]] std::size_t rebuild_count() const noexcept { return rebuilds_; }
     [[nodiscard]] double skin() const noexcept { return skin_; }
@@ -98,7 +108,7 @@ private:
         const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
         const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
         for (int a = 0; a < 3; ++a) {
-            if (!d.periodic[a] || p.size() == 0) continue;
+            if (!d.periodic[a] || !shift_allowed_[a] || p.size() == 0) continue;
             double lo = std::numeric_limits<double>::infinity(), hi = -lo;
             const double* x = coord[a]->data();
             const float* x0 = ref[a]->data();
@@ -141,6 +151,7 @@ private:
 
     double skin_;
     double limit2_ = 0.0;
+    std::array<bool, 3> shift_allowed_{true, true, true};
     std::array<double, 3> shift_{};      ///< U of the next test, wrapped into [-L/2, L/2] [D]
     std::array<double, 3> predicted_{};  ///< the same, unwrapped
     std::array<double, 3> last_{};       ///< the flow's displacement at the last update, unwrapped
