@@ -765,7 +765,8 @@ private:
             // as far as pairs go: a pair adds to `second` > `first` only), its wall contacts, its
             // end kick and check sums; the same additions in the same order as chunk by chunk
             const std::size_t n = p_.size();
-            double t_pairs = profile_now(), t_walls = 0.0, t_end = 0.0;
+            const double t0 = profile_now();
+            double t_walls = 0.0, t_end = 0.0;
             if (!seeded) body_forces(0, n);
             ChunkScratch& s = scratch_[0];
             s.contacts = s.wall_contacts = 0;
@@ -786,13 +787,12 @@ private:
                 const double t3 = profile_now();
                 t_walls += t2 - t1;
                 t_end += t3 - t2;
-                t_pairs += t3 - t1;
             }
             const double t3 = profile_now();
             begun_ = end_step && begin_next && (!check || checks_pass());
             if (begun_) begin_chunk(0, dt, domain);
             if (prof) {
-                profile_.pairs += t3 - t_pairs;
+                profile_.pairs += (t3 - t0) - t_walls - t_end;
                 profile_.walls += t_walls;
                 profile_.end_pass += t_end;
                 profile_.begin_pass += profile_now() - t3;
@@ -1179,9 +1179,8 @@ private:
     double overlap_excess_ = -std::numeric_limits<double>::infinity();
     double wall_overlap_excess_ = -std::numeric_limits<double>::infinity();
     double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
-    double history_dt_ = 0.0;
-    /// The begin pass set F = m g and T = 0 for the coming force evaluation (skip body_forces).
-    bool forces_seeded_ = false;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
+    double history_dt_ = 0.0;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
+    bool forces_seeded_ = false;  ///< the begin pass set F = m g, T = 0 for the coming force evaluation
     double shortest_tc_ = 0.0;
 };
 

@@ -4,12 +4,12 @@
 // closed the skin unseen). Displacements use the minimum image on periodic axes.
 //
 // Moving frame: a distance |x_i - x_j| (minimum image) changes by at most |D_i - U| + |D_j - U|
-// for ANY common shift U along the periodic axes (D = displacement since the build), and
-// shifts along periodic axes change no distance to a wall normal to another axis. The
-// simulator allows the shift only on periodic axes that no wall is normal to
-// (allow_frame_shift); a list used on its own shifts on every periodic axis. So the test uses max_i |D_i - U| <= skin/2 with U the displacement of the flow:
-// in a chute flowing at 9.5 sqrt(gD) with grains from 1.7 to 12 sqrt(gD), U removes the mean
-// advection and the list lives about twice as long. U is estimated from a fixed sample of
+// for ANY common shift U along the periodic axes (D = displacement since the build), and such a
+// shift changes no distance to a wall normal to another axis. So the test uses
+// max_i |D_i - U| <= skin/2 with U the displacement of the flow. The simulator allows the shift
+// only on periodic axes that no wall is normal to (allow_frame_shift); a list used on its own
+// shifts on every periodic axis. In a chute flowing at 9.5 sqrt(gD) with grains from 1.7 to
+// 12 sqrt(gD), U removes the mean advection and the list lives about twice as long. U is estimated from a fixed sample of
 // grains (every 61st: the midrange of their displacements, extrapolated by one step); it only
 // decides how often the list is rebuilt, never whether a pair is missed.
 #include <algorithm>
@@ -43,7 +43,7 @@ public:
         }
         grid_.build_pairs(p, d, skin_, list);
         store_reference(p);
-        shift_ = predicted_ = last_ = {0.0, 0.0, 0.0};
+        reset_frame();
         stale_ = false;
         ++rebuilds_;
         return true;
@@ -55,7 +55,7 @@ public:
     /// displacements relative to the wall.
     void allow_frame_shift(const std::array<bool, 3>& axes) noexcept {
         shift_allowed_ = axes;
-        shift_ = predicted_ = last_ = {0.0, 0.0, 0.0};
+        reset_frame();
         stale_ = true;
     }
     [[nodiscard]] const std::array<bool, 3>& frame_shift_allowed() const noexcept { return shift_allowed_; }
@@ -96,6 +96,7 @@ public:
     }
 
 private:
+    void reset_frame() noexcept { shift_ = predicted_ = last_ = {0.0, 0.0, 0.0}; }
     /// Every this many particles enter the shift estimate; prime, so that the sample does not
     /// alias with the period of the spatial sort.
     static constexpr std::size_t sample_stride = 61;
