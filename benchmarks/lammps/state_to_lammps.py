@@ -42,6 +42,11 @@ def main():
     ap.add_argument("--skin", type=float, default=0.1)
     ap.add_argument("--thermo", type=int, default=0, help="thermo output interval (0: only at the end)")
     a = ap.parse_args()
+    for name, value in (("--steps", a.steps), ("--dt", a.dt), ("--skin", a.skin)):
+        if not value > 0:
+            ap.error(f"{name} = {value} is outside the allowed range (0, inf)")
+    if a.thermo < 0:
+        ap.error(f"--thermo = {a.thermo} is outside the allowed range [0, inf)")
 
     header, rows = [], []
     with open(a.state) as f:
