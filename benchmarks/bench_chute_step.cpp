@@ -90,7 +90,7 @@ int main(int argc, char** argv) {
     std::string state = std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt";
     std::size_t steps = 2000;
     int threads = 1;
-    double dt = 2e-5, skin = 0.1;
+    double dt = 2e-5, skin = granular::default_verlet_skin;
     bool profile = false, report = false;
     std::string law = "paper";
     app.add_option("--state", state, "state file (header carries the contact parameters)")->check(CLI::ExistingFile);

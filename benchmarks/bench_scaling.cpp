@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
     try {
         const auto setup = setup_from_state_file(state);
         auto out = fmt::output_file(csv);
-        out.print("# bench_scaling on {}; dt = 2e-5, Verlet skin 0.1, 1 thread\n", state);
+        out.print("# bench_scaling on {}; dt = 2e-5, Verlet skin {:g}, 1 thread\n", state, granular::default_verlet_skin);
         out.print("particles,length,steps,seconds,particle_steps_per_s,ns_per_particle_step,bytes_per_particle,"
                   "contacts_per_particle,rebuilds\n");
         fmt::print("{:>9} {:>7} {:>6} {:>14} {:>10} {:>10}\n", "N", "L", "steps", "p-steps/s", "ns/p-step", "B/part");
@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
             const double L = setup.length * factor;
             const std::size_t n = p.size();
             ChuteSimulation sim(std::move(p), ChuteBoundary(L, setup.width, setup.angle), setup.materials,
-                                SimulationOptions{2e-5}, VerletList(0.1));
+                                SimulationOptions{2e-5}, VerletList(default_verlet_skin));
             sim.run(200);  // warm-up: first sort and list builds
             const auto steps = std::max<std::size_t>(100, static_cast<std::size_t>(work / static_cast<double>(n)));
             const auto r0 = sim.neighbours().rebuild_count();

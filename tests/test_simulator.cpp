@@ -190,6 +190,31 @@ TEST_CASE("trajectory does not depend on the thread count", "[determinism][threa
     CHECK(a.wall_history() == c3.wall_history());
 }
 
+TEST_CASE("trajectory does not depend on the Verlet skin", "[determinism][neighbours]") {
+    // the default skin was chosen for speed alone: the contact set, and the order in which
+    // each particle's contributions are added, must not depend on it
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    const MaterialTable m = testing::settling_materials();
+    SimulationOptions o{testing::settling_dt, 1, 50.0, 1};
+    auto a = make_chute_simulation(c, m, o, 0.1);
+    auto b = make_chute_simulation(c, m, o, default_verlet_skin);
+    auto d = make_chute_simulation(c, m, o, 0.01);
+    a.run(15000);
+    b.run(15000);
+    d.run(15000);
+    REQUIRE(a.contact_count() > 10);
+    // the lists differ (otherwise this test would show nothing)
+    CHECK(a.pairs().size() > d.pairs().size());
+    CHECK(a.neighbours().rebuild_count() < d.neighbours().rebuild_count());
+    for (const auto* s : {&b, &d}) {
+        CHECK(a.particles().x == s->particles().x);
+        CHECK(a.particles().vz == s->particles().vz);
+        CHECK(a.particles().wy == s->particles().wy);
+        CHECK(a.wall_history() == s->wall_history());
+        CHECK(a.contact_count() == s->contact_count());
+    }
+}
+
 TEST_CASE("run(n) equals n single steps bit for bit (the fused begin pass changes nothing)", "[determinism]") {
     const ChuteParameters c = testing::settling_bed(6, 8, 2);
     const MaterialTable m = testing::settling_materials();

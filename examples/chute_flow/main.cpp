@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
     c.diameter_small = 0.85;  // the paper's r_L / r_S = 1.35 mixture (figure 7)
     c.diameter_large = 1.15;
     double mu_gg = paper_grain_grain().friction;
-    double total_time = 20, dt = 2e-5, sample_every = 0.1, cg_start = -1, cg_every = 0.05, grid = 0.25, skin = 0.1;
+    double total_time = 20, dt = 2e-5, sample_every = 0.1, cg_start = -1, cg_every = 0.05, grid = 0.25, skin = granular::default_verlet_skin;
     double cutoff = -1, cg_zmax = -1;
     std::string output = "out/chute", state;
     bool paper = false, mono = false, quiet = false, plot = true, steady = false, fresh = false, keep_checkpoint = false;

@@ -35,7 +35,7 @@ inline MaterialTable paper_materials(double grain_friction = paper_grain_grain()
 
 /// The whole chute of the paper: particles from `c`, boundary, materials, dt = 2e-5.
 inline ChuteSimulation make_chute_simulation(const ChuteParameters& c, const MaterialTable& materials = paper_materials(),
-                                             SimulationOptions options = {}, double skin = 0.1) {
+                                             SimulationOptions options = {}, double skin = default_verlet_skin) {
     return ChuteSimulation(make_chute_particles(c), ChuteBoundary(c.length, c.width, c.angle), materials, options,
                            VerletList(skin));
 }

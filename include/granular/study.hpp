@@ -256,7 +256,7 @@ struct CaseSpec {
     ChuteParameters chute;
     double mu_gg = paper_grain_grain().friction;
     double dt = 2e-5;
-    double skin = 0.1;
+    double skin = default_verlet_skin;
     double grid_spacing = 0.25;
     double zmax = -1;            ///< top of the coarse-graining grid; < 0: 4 H + 4
     std::string state;           ///< start from this state file instead of the lattice (optional)

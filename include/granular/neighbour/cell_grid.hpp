@@ -135,6 +135,11 @@ private:
     void scan_slab(int cz, double skin, const std::array<double, 3>& L, const std::array<double, 3>& h,
                    std::vector<std::pair<PairList::index_type, PairList::index_type>>& out) const {
         using index = PairList::index_type;
+        using Pair = std::pair<index, index>;
+        // local pointers: the appends below cannot alias them, so they stay in registers
+        const index* sorted = sorted_.data();
+        const Packed* packed = packed_.data();
+        std::size_t used = out.size();
         std::array<std::size_t, 27> nb{};
         std::array<std::pair<std::size_t, std::size_t>, 27> runs{};
         const std::size_t slab = static_cast<std::size_t>(cz);
@@ -153,31 +158,43 @@ private:
                     else runs[nruns++] = {b, e};
                 }
                 const std::size_t cell_end = cell_start_[c + 1];
+                std::size_t in_runs = 0;
+                for (std::size_t k = 0; k < nruns; ++k) in_runs += runs[k].second - runs[k].first;
                 for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
-                    const index i = sorted_[q];
-                    const Packed pi = packed_[q];
+                    // room for every candidate of q: each is written, and kept (o advances) if near
+                    const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
+                    if (used + candidates > out.size()) {
+                        out.resize(std::max(2 * out.size(), used + candidates + 1024));
+                    }
+                    Pair* o = out.data() + used;
+                    const index i = sorted[q];
+                    const Packed pi = packed[q];
                     const double ri = pi.r + skin;
                     auto test = [&](std::size_t q2) {
-                        const index j = sorted_[q2];
-                        const Packed& pj = packed_[q2];
+                        const index j = sorted[q2];
+                        const Packed& pj = packed[q2];
                         const double dx = wrapped_difference<(Periodic & 1u) != 0>(pi.x - pj.x, L[0], h[0]);
                         const double dy = wrapped_difference<(Periodic & 2u) != 0>(pi.y - pj.y, L[1], h[1]);
                         const double dz = wrapped_difference<(Periodic & 4u) != 0>(pi.z - pj.z, L[2], h[2]);
                         const double rc = ri + pj.r;
                         const bool near = dx * dx + dy * dy + dz * dz < rc * rc;
+                        // branch-free append: about one candidate in eight is kept
                         if constexpr (Half) {
-                            if (near) out.push_back(i < j ? std::pair{i, j} : std::pair{j, i});
+                            *o = {std::min(i, j), std::max(i, j)};
+                            o += near ? 1 : 0;
                         } else {
-                            // branch-free test: half of the candidates have j < i
-                            if ((j > i) & near) out.emplace_back(i, j);
+                            *o = {i, j};  // half of the candidates have j < i
+                            o += ((j > i) & near) ? 1 : 0;
                         }
                     };
                     if constexpr (Half)
                         for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
                     for (std::size_t k = 0; k < nruns; ++k)
                         for (std::size_t q2 = runs[k].first; q2 < runs[k].second; ++q2) test(q2);
+                    used = static_cast<std::size_t>(o - out.data());
                 }
             }
+        out.resize(used);  // shrinks: no reallocation
     }
 
     /// The 13 forward neighbours of a cell ((dz, dy, dx) after (0, 0, 0) in lexicographic

@@ -23,11 +23,16 @@
 
 namespace granular {
 
+/// Default Verlet skin [D]. Measured on the shared 35-degree chute state (docs/performance.md):
+/// against LAMMPS's granular default of 0.1 D, 0.03 D gives 1.15x the steps per second on one
+/// thread (27 % fewer list pairs, a rebuild every ~125 steps instead of ~375) and 1.1x on two.
+/// The trajectory does not depend on the skin (the contact set and summation order do not).
+inline constexpr double default_verlet_skin = 0.03;
+
 class VerletList {
 public:
-    /// skin [D]; LAMMPS' granular default is 0.1 D
-    /// skin in (0, 5] D: beyond a few diameters the list grows like the cube of the skin
-    explicit VerletList(double skin = 0.1) : skin_(skin) {
+    /// skin [D] in (0, 5]: beyond a few diameters the list grows like the cube of the skin
+    explicit VerletList(double skin = default_verlet_skin) : skin_(skin) {
         require_range("skin", skin, 0.0, bound::open, 5.0, bound::closed);
     }
 
