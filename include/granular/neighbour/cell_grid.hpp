@@ -163,9 +163,8 @@ private:
                 for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
                     // room for every candidate of q: each is written, and kept (o advances) if near
                     const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
-                    if (used + candidates > out.size()) {
-                        out.resize(std::max(2 * out.size(), used + candidates + 1024));
-                    }
+                    if (used + candidates > out.size())  // into the reserved capacity first, then doubling
+                        out.resize(std::max({out.capacity(), 2 * out.size(), used + candidates + 1024}));
                     Pair* o = out.data() + used;
                     const index i = sorted[q];
                     const Packed pi = packed[q];
