@@ -56,13 +56,17 @@ int main(int argc, char** argv) {
     double max_n = 1.1e6, work = 1.0e8;
     app.add_option("--state", state, "flowing state file")->check(CLI::ExistingFile);
     app.add_option("--csv", csv, "output CSV");
-    app.add_option("--max-n", max_n, "largest N (approximate)");
-    app.add_option("--work", work, "particle-steps timed per size");
+    app.add_option("--max-n", max_n, "largest N (approximate)")->check(CLI::PositiveNumber);
+    app.add_option("--work", work, "particle-steps timed per size")->check(CLI::PositiveNumber);
+    bool release = false;
+    app.add_flag("--release-rebuild-buffers", release,
+                 "release the cell list's build buffers after each rebuild (less memory, slower rebuilds)");
     CLI11_PARSE(app, argc, argv);
     try {
         const auto setup = setup_from_state_file(state);
         auto out = fmt::output_file(csv);
-        out.print("# bench_scaling on {}; dt = 2e-5, Verlet skin {:g}, 1 thread\n", state, granular::default_verlet_skin);
+        out.print("# bench_scaling on {}; dt = 2e-5, Verlet skin {:g}, 1 thread{}\n", state, granular::default_verlet_skin,
+                  release ? ", rebuild buffers released" : "");
         out.print("particles,length,steps,seconds,particle_steps_per_s,ns_per_particle_step,bytes_per_particle,"
                   "contacts_per_particle,rebuilds\n");
         fmt::print("{:>9} {:>7} {:>6} {:>14} {:>10} {:>10}\n", "N", "L", "steps", "p-steps/s", "ns/p-step", "B/part");
@@ -71,8 +75,10 @@ int main(int argc, char** argv) {
             ParticleData p = resize_cell(setup.state.particles, setup.length, factor);
             const double L = setup.length * factor;
             const std::size_t n = p.size();
+            VerletList neighbours(default_verlet_skin);
+            neighbours.keep_rebuild_buffers(!release);
             ChuteSimulation sim(std::move(p), ChuteBoundary(L, setup.width, setup.angle), setup.materials,
-                                SimulationOptions{2e-5}, VerletList(default_verlet_skin));
+                                SimulationOptions{2e-5}, neighbours);
             sim.run(200);  // warm-up: first sort and list builds
             const auto steps = std::max<std::size_t>(100, static_cast<std::size_t>(work / static_cast<double>(n)));
             const auto r0 = sim.neighbours().rebuild_count();

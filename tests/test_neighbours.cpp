@@ -122,6 +122,34 @@ TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread cou
     }
 }
 
+TEST_CASE("a cell grid reused with kept buffers builds the same lists as a fresh one", "[neighbour]") {
+    // kept buffers hold the last build's bins and candidates: builds of other particle sets
+    // (more, then fewer particles, other domains) must not see them
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const Domain box{{0, 0, 0}, {6.0, 6.2, 6.4}, {true, true, true}};
+    const std::pair<const Domain*, std::size_t> cases[] = {{&chute, 300}, {&box, 120}, {&chute, 500}, {&chute, 40}};
+    for (int threads : {1, 2}) {
+        CellGrid kept, released;
+        kept.set_threads(threads);
+        released.set_threads(threads);
+        released.keep_buffers(false);
+        REQUIRE(kept.keeps_buffers());
+        std::uint64_t seed = 40;
+        for (const auto& [d, n] : cases) {
+            const auto p = random_particles(n, *d, seed++, 8.0);
+            PairList ref, a, b;
+            AllPairs(0.6).update(p, *d, ref);
+            kept.build_pairs(p, *d, 0.6, a);
+            released.build_pairs(p, *d, 0.6, b);
+            CHECK(a.first == ref.first);
+            CHECK(a.second == ref.second);
+            CHECK(b.first == ref.first);
+            CHECK(b.second == ref.second);
+            CHECK(released.memory_bytes() < kept.memory_bytes());
+        }
+    }
+}
+
 TEST_CASE("Verlet rebuild test is conservative with single-precision reference positions", "[neighbour]") {
     // far from the origin a float reference is off by up to |x| 2^-24 (3e-4 at x = 5000):
     // a displacement just beyond skin/2 must still trigger a rebuild, a clearly smaller one not

@@ -81,7 +81,14 @@ public:
             std::sort(second.begin() + row[i], second.begin() + row[i + 1]);
         }
         list.assign(std::move(first), std::move(second), n);
-        // the bins are rebuilt from scratch each time: release them between builds
+        if (keep_buffers_) {
+            // a first build from an empty list grows the candidate buffers by doubling: do not
+            // keep twice what a build needs
+            for (auto& f : found_)
+                if (f.capacity() > 2 * f.size() + 4096) f.shrink_to_fit();
+            return;
+        }
+        // release the bins and packed positions between builds (they are rebuilt from scratch)
         std::vector<index>().swap(sorted_);
         std::vector<index>().swap(cursor_);
         std::vector<index>().swap(cell_start_);
@@ -89,6 +96,14 @@ public:
         std::vector<Packed>().swap(packed_);
         for (auto& f : found_) std::vector<std::pair<index, index>>().swap(f);  // NOLINT(cppcoreguidelines-slicing)
     }
+
+    /// Keep the bins, packed positions and candidate buffers between builds (default), or
+    /// release them after each build. Kept, they hold about 65 bytes per particle; released,
+    /// every build allocates them anew, and on the development VM the page faults of that
+    /// memory were half the time of a rebuild (docs/performance.md). The list does not depend
+    /// on it.
+    void keep_buffers(bool keep) noexcept { keep_buffers_ = keep; }
+    [[nodiscard]] bool keeps_buffers() const noexcept { return keep_buffers_; }
 
     /// Threads of the candidate loop (the list does not depend on it).
     void set_threads(int threads) {
@@ -105,6 +120,11 @@ public:
     }
 
 private:
+    /// Pairs found by one thread; a cache line of its own (no false sharing on its header).
+    struct alignas(64) Found : std::vector<std::pair<PairList::index_type, PairList::index_type>> {
+        std::size_t used = 0;  ///< pairs written during a scan (the vector is sized ahead)
+    };
+
     template <unsigned... Masks>
     void dispatch_scan(bool half, unsigned mask, double skin, const std::array<double, 3>& L,
                        std::integer_sequence<unsigned, Masks...>) {
@@ -117,6 +137,11 @@ private:
         const auto nslabs = static_cast<long long>(dims_[2]);
         const auto T = static_cast<std::size_t>(threads_);
         const std::array<double, 3> h{0.5 * L[0], 0.5 * L[1], 0.5 * L[2]};
+        // each thread appends to its buffer, sized once here (zero-filled once per build)
+        for (auto& f : found_) {
+            f.resize(f.capacity());
+            f.used = 0;
+        }
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads_) if (threads_ > 1)
         for (long long slab = 0; slab < nslabs; ++slab) {
 #ifdef _OPENMP
@@ -126,6 +151,7 @@ private:
 #endif
             scan_slab<Half, Periodic>(static_cast<int>(slab), skin, L, h, out);
         }
+        for (auto& f : found_) f.resize(f.used);  // shrinks: no reallocation
     }
 
     /// Candidate pairs of the cells of one slab. Full stencil: particle q against the 27
@@ -133,13 +159,13 @@ private:
     /// the 13 forward cells, so each pair of particles is tested once.
     template <bool Half, unsigned Periodic>
     void scan_slab(int cz, double skin, const std::array<double, 3>& L, const std::array<double, 3>& h,
-                   std::vector<std::pair<PairList::index_type, PairList::index_type>>& out) const {
+                   Found& out) const {
         using index = PairList::index_type;
         using Pair = std::pair<index, index>;
         // local pointers: the appends below cannot alias them, so they stay in registers
         const index* sorted = sorted_.data();
         const Packed* packed = packed_.data();
-        std::size_t used = out.size();
+        std::size_t used = out.used;
         std::array<std::size_t, 27> nb{};
         std::array<std::pair<std::size_t, std::size_t>, 27> runs{};
         const std::size_t slab = static_cast<std::size_t>(cz);
@@ -163,8 +189,7 @@ private:
                 for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
                     // room for every candidate of q: each is written, and kept (o advances) if near
                     const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
-                    if (used + candidates > out.size())  // into the reserved capacity first, then doubling
-                        out.resize(std::max({out.capacity(), 2 * out.size(), used + candidates + 1024}));
+                    if (used + candidates > out.size()) out.resize(std::max(2 * out.size(), used + candidates + 1024));
                     Pair* o = out.data() + used;
                     const index i = sorted[q];
                     const Packed pi = packed[q];
@@ -193,7 +218,7 @@ private:
                     used = static_cast<std::size_t>(o - out.data());
                 }
             }
-        out.resize(used);  // shrinks: no reallocation
+        out.used = used;
     }
 
     /// The 13 forward neighbours of a cell ((dz, dy, dx) after (0, 0, 0) in lexicographic
@@ -308,10 +333,9 @@ private:
         double x, y, z, r;
     };
     int threads_ = 1;
+    bool keep_buffers_ = true;
     std::vector<PairList::index_type> cell_of_, cell_start_, sorted_, cursor_;
     std::vector<Packed> packed_;
-    /// Pairs found by one thread; a cache line of its own (no false sharing on push_back).
-    struct alignas(64) Found : std::vector<std::pair<PairList::index_type, PairList::index_type>> {};
     std::vector<Found> found_;
 };
 
