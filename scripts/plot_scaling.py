@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Plot bench_scaling's CSV: ns per particle-step and bytes per particle against N.
-   /usr/bin/python3 scripts/plot_scaling.py scaling.csv -o scaling.png"""
+   /usr/bin/python3 scripts/plot_scaling.py scaling.csv [more.csv ...] [--labels A B ...] -o scaling.png
+   Several CSVs are drawn as several curves (the first one sets the +-20 % band)."""
 import argparse
 import matplotlib
 matplotlib.use("Agg")
@@ -8,25 +9,31 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 ap = argparse.ArgumentParser(description=__doc__)
-ap.add_argument("csv")
+ap.add_argument("csv", nargs="+")
+ap.add_argument("--labels", nargs="+", help="one label per CSV")
 ap.add_argument("-o", "--output", default="scaling.png")
 a = ap.parse_args()
-lines = [l for l in open(a.csv) if not l.startswith("#")]
-d = np.genfromtxt(lines, delimiter=",", names=True)
+if a.labels is not None and len(a.labels) != len(a.csv):
+    ap.error(f"--labels: {len(a.labels)} labels for {len(a.csv)} CSV files (need one per file)")
+labels = a.labels or [None] * len(a.csv)
 fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
-ax[0].semilogx(d["particles"], d["ns_per_particle_step"], "o-")
-ref = np.median(d["ns_per_particle_step"])
-ax[0].axhspan(ref / 1.2, ref * 1.2, color="0.9", label="median $\\pm$ 20 %")
+for n, (path, label) in enumerate(zip(a.csv, labels)):
+    lines = [l for l in open(path) if not l.startswith("#")]
+    d = np.genfromtxt(lines, delimiter=",", names=True)
+    ax[0].semilogx(d["particles"], d["ns_per_particle_step"], "o-", color=f"C{n}", label=label)
+    if n == 0:
+        ref = np.median(d["ns_per_particle_step"])
+        ax[0].axhspan(ref / 1.2, ref * 1.2, color="0.9", label="median $\\pm$ 20 %" + (f" ({label})" if label else ""))
+    ax[1].semilogx(d["particles"], d["bytes_per_particle"], "s-", color=f"C{n}", label=label)
 ax[0].set_xlabel("particles N")
 ax[0].set_ylabel("ns per particle-step")
 ax[0].set_ylim(bottom=0)
-ax[0].legend(frameon=False)
-ax[1].semilogx(d["particles"], d["bytes_per_particle"], "s-", color="C1")
+ax[0].legend(frameon=False, fontsize=8)
 ax[1].axhline(300, color="k", ls="--", lw=0.8, label="300 B target")
 ax[1].set_xlabel("particles N")
 ax[1].set_ylabel("bytes per particle")
 ax[1].set_ylim(bottom=0)
-ax[1].legend(frameon=False)
+ax[1].legend(frameon=False, fontsize=8)
 fig.suptitle("granular: chute state (35$^\\circ$, W = 40, H = 6), one thread, dt = 2e-5")
 fig.tight_layout()
 fig.savefig(a.output, dpi=110)

@@ -24,9 +24,10 @@
 namespace granular {
 
 /// Default Verlet skin [D]. Measured on the shared 35-degree chute state (docs/performance.md):
-/// against LAMMPS's granular default of 0.1 D, 0.03 D gives 1.15x the steps per second on one
-/// thread (27 % fewer list pairs, a rebuild every ~125 steps instead of ~375) and 1.1x on two.
-/// The trajectory does not depend on the skin (the contact set and summation order do not).
+/// against LAMMPS's granular default of 0.1 D, 0.03 D gives 1.06-1.17x the steps per second on
+/// one thread and 1.1x on two in paired runs (34 % fewer list pairs, a rebuild every ~125 steps
+/// instead of ~375; 0.02 and 0.05 were within a few per cent of it). The trajectory does not
+/// depend on the skin (the contact set and the summation order do not; tested).
 inline constexpr double default_verlet_skin = 0.03;
 
 class VerletList {
