@@ -98,7 +98,7 @@ public:
     }
 
     /// Keep the bins, packed positions and candidate buffers between builds (default), or
-    /// release them after each build. Kept, they hold about 65 bytes per particle; released,
+    /// release them after each build. Kept, they hold about 80 bytes per particle; released,
     /// every build allocates them anew, and on the development VM the page faults of that
     /// memory were half the time of a rebuild (docs/performance.md). The list does not depend
     /// on it.
