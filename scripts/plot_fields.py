@@ -72,14 +72,20 @@ def main():
     if two_species:
         maps.append(("cL_over_c", r"$c_L/c$", "coolwarm"))
     maps.append(("T", r"granular temperature $T$", "inferno"))
-    n_rows = len(maps) + (1 if args.profile_y is not None else 0)
-    fig_h = 2.3 * len(maps) + (3.0 if args.profile_y is not None else 0)
+    # maps drawn to scale (aspect 1): two per row when two fit the width, so that a wide and
+    # shallow cross-section does not leave half of the figure empty
+    map_h = 2.3
+    map_w = map_h * (y[-1] - y[0]) / max(zmax - z[0], 1e-12) + 1.0  # with its colour bar
+    cols = 2 if len(maps) > 1 and 2 * map_w <= 9.0 else 1
+    map_rows = (len(maps) + cols - 1) // cols
+    n_rows = map_rows + (1 if args.profile_y is not None else 0)
+    fig_h = map_h * map_rows + (3.0 if args.profile_y is not None else 0)
     fig = plt.figure(figsize=(9, fig_h), constrained_layout=True)
-    heights = [1] * len(maps) + ([1.4] if args.profile_y is not None else [])
-    spec = fig.add_gridspec(n_rows, 1, height_ratios=heights)
+    heights = [1] * map_rows + ([1.4] if args.profile_y is not None else [])
+    spec = fig.add_gridspec(n_rows, cols, height_ratios=heights)
 
     for row, (name, label, cmap) in enumerate(maps):
-        ax = fig.add_subplot(spec[row, 0])
+        ax = fig.add_subplot(spec[row // cols, row % cols])
         field = g[name]
         vmin, vmax = (0.0, 1.0) if name == "cL_over_c" else (None, None)
         if name == "cL_over_c":  # undefined (written as 0) where c ~ 0: mask it
@@ -94,14 +100,14 @@ def main():
         ax.set_ylim(z[0], zmax)
         ax.set_aspect("equal")
         ax.set_ylabel("$z$")
-        if row == len(maps) - 1:
+        if row // cols == map_rows - 1 or row + cols >= len(maps):
             ax.set_xlabel("$y$")
         if args.profile_y is not None:
             ax.axvline(args.profile_y, color="w", ls="--", lw=0.8)
 
     if args.profile_y is not None:
         j = int(np.argmin(np.abs(y - args.profile_y)))
-        sub = spec[len(maps), 0].subgridspec(1, 3 if two_species else 2)
+        sub = spec[map_rows, :].subgridspec(1, 3 if two_species else 2)
         profiles = [("c", "$c$")] + ([("cL_over_c", "$c_L/c$")] if two_species else []) + [("T", "$T$")]
         for k, (name, label) in enumerate(profiles):
             ax = fig.add_subplot(sub[0, k])
