@@ -9,9 +9,10 @@
 // max_i |D_i - U| <= skin/2 with U the displacement of the flow. The simulator allows the shift
 // only on periodic axes that no wall is normal to (allow_frame_shift); a list used on its own
 // shifts on every periodic axis. In a chute flowing at 9.5 sqrt(gD) with grains from 1.7 to
-// 12 sqrt(gD), U removes the mean advection and the list lives about twice as long. U is estimated from a fixed sample of
-// grains (every 61st: the midrange of their displacements, extrapolated by one step); it only
-// decides how often the list is rebuilt, never whether a pair is missed.
+// 12 sqrt(gD), U removes the mean advection and the list lives about twice as long. U is
+// estimated from a fixed sample of grains (every 61st: the midrange of their displacements,
+// extrapolated by one step); it only decides how often the list is rebuilt, never whether a
+// pair is missed.
 #include <algorithm>
 #include <array>
 #include <limits>
@@ -26,7 +27,7 @@ namespace granular {
 /// Default Verlet skin [D]. Measured on the shared 35-degree chute state (docs/performance.md):
 /// against LAMMPS's granular default of 0.1 D, 0.03 D gives 1.06-1.17x the steps per second on
 /// one thread and 1.1x on two in paired runs (34 % fewer list pairs, a rebuild every ~125 steps
-/// instead of ~375; 0.02 and 0.05 were within a few per cent of it). The trajectory does not
+/// instead of ~360; 0.02 and 0.05 were within a few per cent of it). The trajectory does not
 /// depend on the skin (the contact set and the summation order do not; tested).
 inline constexpr double default_verlet_skin = 0.03;
 
