@@ -44,19 +44,21 @@ void BM_rebuild_with_history(benchmark::State& state) {
     PairList list;
     grid.build_pairs(p, d, skin, list);
     auto seed_springs = [&] {
+        std::vector<Vec3> springs(list.size());
         for (std::size_t k = 0; k < list.size(); ++k) {
             const std::size_t i = list.first[k], j = list.second[k];
             const double dx = wrapped_difference<true>(p.x[i] - p.x[j], s.length, 0.5 * s.length);
             const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
-            list.history[k] = dx * dx + dy * dy + dz * dz < rs * rs ? Vec3{1e-4, 0.0, 0.0} : Vec3{};
+            springs[k] = dx * dx + dy * dy + dz * dz < rs * rs ? Vec3{1e-4, 0.0, 0.0} : Vec3{};
         }
+        list.set_history(springs);
     };
     for (auto _ : state) {
         state.PauseTiming();
         seed_springs();
         state.ResumeTiming();
         grid.build_pairs(p, d, skin, list);
-        benchmark::DoNotOptimize(list.history.data());
+        benchmark::DoNotOptimize(list.touched.data());
     }
     state.counters["grains/s"] = benchmark::Counter(static_cast<double>(p.size()),
                                                     benchmark::Counter::kIsIterationInvariantRate);

@@ -49,8 +49,9 @@ std::string slurp(const std::string& path) {
 std::map<std::pair<std::uint32_t, std::uint32_t>, Vec3> active_springs(const ChuteSimulation& s) {
     std::map<std::pair<std::uint32_t, std::uint32_t>, Vec3> m;
     const auto& p = s.pairs();
+    const auto h = p.history();
     for (std::size_t k = 0; k < p.size(); ++k)
-        if (!(p.history[k] == Vec3{})) m[{p.first[k], p.second[k]}] = p.history[k];
+        if (!(h[k] == Vec3{})) m[{p.first[k], p.second[k]}] = h[k];
     return m;
 }
 
@@ -100,7 +101,7 @@ TEST_CASE("checkpoint round trip keeps every array bit for bit", "[checkpoint]")
     CHECK(q.id == p.id);
     CHECK(back.pairs.first == sim.pairs().first);
     CHECK(back.pairs.second == sim.pairs().second);
-    CHECK(back.pairs.history == sim.pairs().history);
+    CHECK(back.pairs.history() == sim.pairs().history());
     CHECK(back.wall_history == sim.wall_history());
     REQUIRE(back.sections.count("study") == 1);
     CHECK(back.sections.at("study") == cp.sections.at("study"));

@@ -257,23 +257,25 @@ TEST_CASE("contact history survives rebuilds and particle reordering", "[neighbo
     REQUIRE(sim.contact_count() > 50);
     const auto& p = sim.particles();
     std::map<std::pair<std::int64_t, std::int64_t>, Vec3> before;
+    const auto h = sim.pairs().history();
     for (std::size_t k = 0; k < sim.pairs().size(); ++k)
-        if (!(sim.pairs().history[k] == Vec3{}))
-            before[{p.id[sim.pairs().first[k]], p.id[sim.pairs().second[k]]}] = sim.pairs().history[k];
+        if (!(h[k] == Vec3{})) before[{p.id[sim.pairs().first[k]], p.id[sim.pairs().second[k]]}] = h[k];
     REQUIRE(before.size() > 50);
 
     SECTION("forced rebuild keeps every spring bit for bit") {
         PairList copy = sim.pairs();
         CellGrid grid;
         grid.build_pairs(p, sim.boundary().domain(), 0.1, copy);
+        REQUIRE(copy.invariant_violation().empty());
+        const auto ch = copy.history();
         std::size_t matched = 0;
         for (std::size_t k = 0; k < copy.size(); ++k) {
             auto it = before.find({p.id[copy.first[k]], p.id[copy.second[k]]});
             if (it != before.end()) {
-                CHECK(copy.history[k] == it->second);
+                CHECK(ch[k] == it->second);
                 ++matched;
             } else {
-                CHECK(copy.history[k] == Vec3{});
+                CHECK(ch[k] == Vec3{});
             }
         }
         CHECK(matched == before.size());
@@ -289,11 +291,13 @@ TEST_CASE("contact history survives rebuilds and particle reordering", "[neighbo
         l.remap(new_of_old);
         CellGrid grid;
         grid.build_pairs(q, sim.boundary().domain(), 0.1, l);
+        REQUIRE(l.invariant_violation().empty());
+        const auto lh = l.history();
         std::size_t matched = 0;
         for (std::size_t k = 0; k < l.size(); ++k) {
             const auto a = q.id[l.first[k]], b = q.id[l.second[k]];
-            if (auto it = before.find({a, b}); it != before.end()) { CHECK(l.history[k] == it->second); ++matched; }
-            if (auto it = before.find({b, a}); it != before.end()) { CHECK(l.history[k] == -it->second); ++matched; }
+            if (auto it = before.find({a, b}); it != before.end()) { CHECK(lh[k] == it->second); ++matched; }
+            if (auto it = before.find({b, a}); it != before.end()) { CHECK(lh[k] == -it->second); ++matched; }
         }
         CHECK(matched == before.size());
     }
@@ -321,4 +325,97 @@ TEST_CASE("Verlet lists, linked cells and all pairs give bit-identical trajector
     CHECK(a.particles().wy == r.particles().wy);
     CHECK(l.particles().x == r.particles().x);
     CHECK(l.particles().wx == r.particles().wx);
+}
+
+TEST_CASE("sparse pair history: springs only for touched pairs, in any segmentation", "[neighbour][history]") {
+    // a list of 40 pairs over 20 particles, every third pair with a spring
+    PairList l;
+    for (PairList::index_type i = 0; i < 20; ++i)
+        for (PairList::index_type j = i + 1; j < std::min<PairList::index_type>(20, i + 3); ++j) {
+            l.first.push_back(i);
+            l.second.push_back(j);
+        }
+    std::vector<Vec3> dense(l.size());
+    std::size_t with_spring = 0;
+    for (std::size_t k = 0; k < l.size(); k += 3) {
+        dense[k] = {1.0 + static_cast<double>(k), -0.5 * static_cast<double>(k), 1e-3};
+        ++with_spring;
+    }
+    l.set_history(dense);
+    REQUIRE(l.invariant_violation().empty());
+    CHECK(l.spring_count() == with_spring);
+    CHECK(l.history() == dense);
+    CHECK_THROWS_WITH(l.set_history(std::vector<Vec3>(3)), Catch::Contains("3 springs") && Catch::Contains("pairs"));
+
+    SECTION("resegmenting keeps every spring with its pair") {
+        const std::vector<std::size_t> bounds{0, 7, 7, 20, l.size()};  // an empty segment too
+        CHECK_FALSE(l.segmented_as(bounds));
+        l.resegment(bounds);
+        CHECK(l.segmented_as(bounds));
+        CHECK(l.segment_count() == 4);
+        CHECK(l.segment(1).count == 0);
+        CHECK(l.invariant_violation().empty());
+        CHECK(l.history() == dense);
+        CHECK_THROWS(l.resegment(std::vector<std::size_t>{0, 30, 10, l.size()}));
+        CHECK_THROWS(l.resegment(std::vector<std::size_t>{1, l.size()}));
+        SECTION("a rebuild from several segments carries every spring (brute-force match by pair)") {
+            // the new list: every other old pair kept, plus pairs (i, i + 3) that are new
+            std::vector<PairList::index_type> f, s;
+            for (std::size_t k = 0; k < l.size(); ++k) {
+                if (k % 2 == 0) { f.push_back(l.first[k]); s.push_back(l.second[k]); }
+                if (k + 1 == l.size() || l.first[k + 1] != l.first[k])
+                    if (l.first[k] + 3 < 20) { f.push_back(l.first[k]); s.push_back(l.first[k] + 3); }
+            }
+            std::map<std::pair<PairList::index_type, PairList::index_type>, Vec3> old;
+            for (std::size_t k = 0; k < l.size(); ++k) old[{l.first[k], l.second[k]}] = dense[k];
+            l.assign(std::move(f), std::move(s), 20);
+            REQUIRE(l.invariant_violation().empty());
+            CHECK(l.segment_count() == 1);
+            const auto h = l.history();
+            std::size_t carried = 0;
+            for (std::size_t k = 0; k < l.size(); ++k) {
+                const auto it = old.find({l.first[k], l.second[k]});
+                const Vec3 expected = it == old.end() ? Vec3{} : it->second;
+                CHECK(h[k] == expected);
+                carried += expected == Vec3{} ? 0 : 1;
+            }
+            CHECK(carried == l.spring_count());
+            CHECK(carried > 3);
+        }
+        SECTION("remap over several segments flips the springs of re-oriented pairs") {
+            std::vector<std::size_t> reverse(20);
+            for (std::size_t a = 0; a < 20; ++a) reverse[a] = 19 - a;
+            const auto f0 = l.first, s0 = l.second;
+            l.remap(reverse);
+            const auto h = l.history();
+            for (std::size_t k = 0; k < l.size(); ++k) {
+                CHECK(l.first[k] == 19 - s0[k]);
+                CHECK(l.second[k] == 19 - f0[k]);
+                CHECK(h[k] == -dense[k]);  // every pair flips under a reversal
+            }
+        }
+    }
+    SECTION("a broken invariant is reported") {
+        l.touched[1] = 1;  // a touched pair without a spring
+        CHECK_THAT(l.invariant_violation(), Catch::Contains("touched pairs"));
+        l.touched.pop_back();
+        CHECK_THAT(l.invariant_violation(), Catch::Contains("differ in length"));
+    }
+}
+
+TEST_CASE("the simulator stores a spring for exactly the pairs that touch, one segment per thread",
+          "[neighbour][history][threads]") {
+    for (const int threads : {1, 3}) {
+        SimulationOptions o{settling_dt};
+        o.threads = threads;
+        auto sim = make_chute_simulation(settling_bed(6, 6, 3), settling_materials(), o);
+        sim.run(20000);
+        REQUIRE(sim.contact_count() > 50);
+        const PairList& l = sim.pairs();
+        CHECK(l.invariant_violation().empty());
+        CHECK(l.segment_count() == static_cast<std::size_t>(threads));
+        // every pair that touched at the last evaluation, and only those, holds a spring
+        CHECK(l.spring_count() == sim.contact_count());
+        CHECK(l.spring_count() < l.size());
+    }
 }

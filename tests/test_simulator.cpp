@@ -174,7 +174,7 @@ TEST_CASE("trajectory does not depend on the thread count", "[determinism][threa
     CHECK(a.particles().x == b.particles().x);
     CHECK(a.particles().vz == b.particles().vz);
     CHECK(a.particles().wy == b.particles().wy);
-    CHECK(a.pairs().history == b.pairs().history);
+    CHECK(a.pairs().history() == b.pairs().history());
     CHECK(a.wall_history() == b.wall_history());
     // three threads from the settled state: other chunk boundaries, records crossing two
     // chunk borders, and a restore across thread counts
@@ -230,7 +230,7 @@ TEST_CASE("run(n) equals n single steps bit for bit (the fused begin pass change
         CHECK(a.particles().vz == b.particles().vz);
         CHECK(a.particles().wy == b.particles().wy);
         CHECK(a.particles().fx == b.particles().fx);
-        CHECK(a.pairs().history == b.pairs().history);
+        CHECK(a.pairs().history() == b.pairs().history());
         CHECK(a.wall_history() == b.wall_history());
         // checks every 3rd step: fused and unfused steps alternate
         o.check_every = 3;
@@ -260,18 +260,20 @@ TEST_CASE("refresh() re-evaluates the forces without advancing the springs", "[d
     REQUIRE(sim.wall_contact_count() > 5);
     // refresh() rebuilds the neighbour list from the current positions: match springs by pair
     std::map<std::pair<std::size_t, std::size_t>, Vec3> springs;
+    const auto h0 = sim.pairs().history();
     for (std::size_t k = 0; k < sim.pairs().size(); ++k)
-        if (!(sim.pairs().history[k] == Vec3{})) springs[{sim.pairs().first[k], sim.pairs().second[k]}] = sim.pairs().history[k];
+        if (!(h0[k] == Vec3{})) springs[{sim.pairs().first[k], sim.pairs().second[k]}] = h0[k];
     const auto wall_springs = sim.wall_history();
     sim.refresh();
     double worst = 0, largest = 0;
     std::size_t found = 0, changed = 0;
+    const auto h1 = sim.pairs().history();
     for (std::size_t k = 0; k < sim.pairs().size(); ++k) {
         const auto it = springs.find({sim.pairs().first[k], sim.pairs().second[k]});
         if (it == springs.end()) continue;
         ++found;
-        worst = std::max(worst, norm(sim.pairs().history[k] - it->second));
-        if (norm(sim.pairs().history[k] - it->second) > 1e-15) ++changed;
+        worst = std::max(worst, norm(h1[k] - it->second));
+        if (norm(h1[k] - it->second) > 1e-15) ++changed;
         largest = std::max(largest, norm(it->second));
     }
     CHECK(found == springs.size());

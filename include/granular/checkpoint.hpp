@@ -102,7 +102,7 @@ inline std::string serialise_pairs(const PairList& pl) {
     std::ostringstream os(std::ios::binary);
     binary::put_vector(os, pl.first);
     binary::put_vector(os, pl.second);
-    binary::put_vector(os, pl.history);
+    binary::put_vector(os, pl.history());  // one spring per pair (zero: none)
     return std::move(os).str();
 }
 inline PairList parse_pairs(const std::string& bytes, std::size_t particles) {
@@ -110,9 +110,10 @@ inline PairList parse_pairs(const std::string& bytes, std::size_t particles) {
     PairList pl;
     pl.first = binary::get_vector<PairList::index_type>(is, "pairs.first");
     pl.second = binary::get_vector<PairList::index_type>(is, "pairs.second");
-    pl.history = binary::get_vector<Vec3>(is, "pairs.history");
-    if (pl.second.size() != pl.first.size() || pl.history.size() != pl.first.size())
+    const auto history = binary::get_vector<Vec3>(is, "pairs.history");
+    if (pl.second.size() != pl.first.size() || history.size() != pl.first.size())
         throw std::runtime_error("pairs.first, pairs.second and pairs.history differ in length");
+    pl.set_history(history);
     for (std::size_t k = 0; k < pl.size(); ++k)
         if (pl.first[k] >= pl.second[k] || pl.second[k] >= particles)
             throw std::runtime_error(fmt::format("pair {} = ({}, {}) is not a valid pair of {} particles", k,
@@ -289,7 +290,7 @@ Checkpoint capture(const Sim& sim) {
     cp.particles = sim.particles();
     cp.pairs.first = sim.pairs().first;
     cp.pairs.second = sim.pairs().second;
-    cp.pairs.history = sim.pairs().history;
+    cp.pairs.set_history(sim.pairs().history());
     cp.wall_history = sim.wall_history();
     cp.step = sim.step_count();
     cp.time = sim.time();

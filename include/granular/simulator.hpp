@@ -6,8 +6,9 @@
 // One step: integrator.begin_step (positions to t+dt) -> boundary.wrap -> forces
 // (neighbour update, pair contacts, wall contacts, gravity) -> integrator.end_step ->
 // run-time checks (NaN/Inf, particle beyond a wall, overlaps, kinetic-energy blow-up).
-// Contact history lives in the PairList (pairs) and, per wall, in an array parallel to the
-// list of particles near that wall; both contiguous. With threads > 1 every per-particle
+// Contact history lives in the PairList (pairs: springs only for the touching pairs, streamed
+// in pair order, one segment per thread) and, per wall, in an array parallel to the list of
+// particles near that wall; both contiguous. With threads > 1 every per-particle
 // pass and the pair loop run in chunks over OpenMP threads, and the sums are done in one
 // fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
@@ -17,6 +18,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <tuple>
 #include <utility>
 #include <vector>
@@ -196,7 +198,8 @@ public:
             b += (c.local.capacity() + c.remote.capacity()) * sizeof(SecondShare) + c.rows.capacity() * sizeof(RowShare) +
                  c.checks.closest.capacity() * sizeof(double) + sizeof(ChunkScratch);
         b += (chunk_.capacity() + pair_chunk_.capacity()) * sizeof(std::size_t);
-        b += touching_.capacity() + was_touching_.capacity();
+        b += touching_.capacity();
+        for (const auto& c : scratch_) b += c.next_springs.capacity() * sizeof(Vec3);
         if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
         return b;
     }
@@ -230,12 +233,12 @@ public:
             if (w.size() != particles.size())
                 throw parameter_error(fmt::format("restore: wall history for {} particles, the state has {}",
                                                   w.size(), particles.size()));
+        if (const std::string bad = pairs.invariant_violation(); !bad.empty())
+            throw parameter_error("restore: pair list: " + bad);
         for (std::size_t k = 0; k < pairs.size(); ++k)
             if (pairs.first[k] >= pairs.second[k] || pairs.second[k] >= particles.size())
                 throw parameter_error(fmt::format("restore: pair {} = ({}, {}) is not a valid half-list pair of {} "
                                                   "particles", k, pairs.first[k], pairs.second[k], particles.size()));
-        if (pairs.history.size() != pairs.size())
-            throw parameter_error("restore: pair history and pair list differ in length");
         p_ = std::move(particles);
         pairs_ = std::move(pairs);
         // keep the non-zero springs; the candidate lists are rebuilt (carrying them) at the next step
@@ -252,7 +255,6 @@ public:
         set_clock(step, time);
         neighbours_.invalidate();
         chunk_.clear();
-        was_touching_.clear();
         begun_ = forces_seeded_ = false;
         previous_kinetic_energy_ = kinetic_energy();
         check_state();
@@ -437,10 +439,11 @@ private:
         }
         moved_known_ = false;
         if (rebuilt || !wall_lists_current_) build_wall_candidates();
-        prepare_touch_flags(rebuilt);
+        touching_.resize(pairs_.size());
         if (rebuilt || chunk_.size() != static_cast<std::size_t>(options_.threads) + 1 || chunk_.back() != p_.size() ||
             pair_chunk_.back() != pairs_.size())
             build_chunks();
+        if (!pairs_.segmented_as(pair_chunk_)) pairs_.resegment(pair_chunk_);  // a segment of springs per chunk
         if (options_.profile) {
             const double t2 = profile_now();
             profile_.sort += t1 - t0;
@@ -455,7 +458,6 @@ private:
     /// Everything the per-pair kernel reads, gathered once per force evaluation.
     struct PairView {
         const PairList::index_type *first, *second;
-        Vec3* history;
         const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *mass;
         const int* species;
         const parameters* params;
@@ -474,7 +476,7 @@ private:
         return (d.periodic[0] ? 1u : 0u) | (d.periodic[1] ? 2u : 0u) | (d.periodic[2] ? 4u : 0u);
     }
     PairView pair_view(const Domain& domain) noexcept {
-        return {pairs_.first.data(), pairs_.second.data(), pairs_.history.data(), p_.x.data(), p_.y.data(),
+        return {pairs_.first.data(), pairs_.second.data(), p_.x.data(), p_.y.data(),
                 p_.z.data(), p_.vx.data(), p_.vy.data(), p_.vz.data(), p_.wx.data(), p_.wy.data(), p_.wz.data(),
                 p_.radius.data(), p_.mass.data(), p_.species.data(), tables_.pair.data(), tables_.species_count,
                 domain.periods(), half_periods(domain), history_dt_,
@@ -499,12 +501,20 @@ private:
             touching[k] = static_cast<std::uint8_t>(dx * dx + dy * dy + dz * dz < rsum * rsum);
         }
     }
+    /// Pairs of [begin, end) that mark_touching found touching (a vectorised byte sum; counting
+    /// inside mark_touching was measured 5 % slower on its loop).
+    [[nodiscard]] std::size_t count_touching(std::size_t begin, std::size_t end) const noexcept {
+        const std::uint8_t* touching = touching_.data();
+        std::uint32_t count = 0;
+        for (std::size_t k = begin; k < end; ++k) count += touching[k];
+        return count;
+    }
 
-    /// Pass 2, for a touching pair k: geometry, contact-point velocity, contact law. Gives the
-    /// force on `first` and n x F_t (the torque on either body is -r n x F_t), and keeps the
-    /// largest overlap beyond the allowed fraction.
+    /// Pass 2, for a touching pair k with tangential spring `spring` (advanced here): geometry,
+    /// contact-point velocity, contact law. Gives the force on `first` and n x F_t (the torque
+    /// on either body is -r n x F_t), and keeps the largest overlap beyond the allowed fraction.
     template <unsigned Periodic>
-    [[gnu::always_inline]] static inline void pair_contact(const PairView& v, std::size_t k, Vec3& force,
+    [[gnu::always_inline]] static inline void pair_contact(const PairView& v, std::size_t k, Vec3& spring, Vec3& force,
                                                            Vec3& n_cross_ft, double& overlap_excess) noexcept {
         const std::size_t i = v.first[k], j = v.second[k];
         const double dx = wrapped_difference<(Periodic & 1u) != 0>(v.x[i] - v.x[j], v.period[0], v.half_period[0]);
@@ -521,20 +531,9 @@ private:
         const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
         overlap_excess = std::max(overlap_excess, kin.overlap - v.max_overlap_fraction * std::min(ri, rj));
         const ContactForce f =
-            Contact::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, v.history[k], v.dt);
+            Contact::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, spring, v.dt);
         force = f.force;
         n_cross_ft = cross(n, f.tangential);
-    }
-
-    /// A pair that touched at the last evaluation and no longer does loses its history.
-    /// was_touching_ is re-derived from the history after a rebuild.
-    void prepare_touch_flags(bool rebuilt) {
-        const std::size_t np = pairs_.size();
-        touching_.resize(np);
-        if (rebuilt || was_touching_.size() != np) {
-            was_touching_.resize(np);
-            for (std::size_t k = 0; k < np; ++k) was_touching_[k] = !(pairs_.history[k] == Vec3{});
-        }
     }
 
     // ---- Pair forces: one fixed summation order, any number of threads -------------------
@@ -542,7 +541,7 @@ private:
     //   F_i = m_i g + sum_{k: second[k] = i} (-f_k)  [increasing k]  + (sum_{k in row i} f_k)
     // (the row sum starts from zero), torques alike. A serial pass over the rows gives exactly
     // this order. The threaded pass splits the rows into chunks of whole rows; a thread
-    // computes its pairs once (history updated in place) and records the contributions to
+    // computes its pairs once (springs streamed from its segment of the pair list) and records the contributions to
     // `second` particles and its row sums; after a barrier each thread adds, to its own
     // particles, the records of earlier chunks, then its own, then its row sums: the same
     // additions in the same order, so the trajectory does not depend on the thread count.
@@ -573,6 +572,10 @@ private:
     struct alignas(64) ChunkScratch {
         std::vector<SecondShare> local, remote;  ///< second in this chunk / in a later chunk
         std::vector<RowShare> rows;
+        /// the springs this evaluation writes for the chunk's pairs (swapped with the pair
+        /// list's segment afterwards); spring_read / spring_written: cursors in the old / new
+        std::vector<Vec3> next_springs;
+        std::size_t spring_read = 0, spring_written = 0;
         std::size_t contacts = 0, wall_contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
         double wall_excess = -std::numeric_limits<double>::infinity();
@@ -582,7 +585,7 @@ private:
     };
 
     /// Chunks of whole rows with about equal work: a particle costs like 8 list pairs, a
-    /// touching pair (history != 0) like 24 more. Only the balance depends on this.
+    /// touched pair (touching at the last evaluation) like 24 more. Only the balance depends on this.
     void build_chunks() {
         const auto C = static_cast<std::size_t>(options_.threads);
         const std::size_t n = p_.size(), np = pairs_.size();
@@ -596,7 +599,7 @@ private:
             const auto* first = pairs_.first.data();
             auto row_cost = [&](std::size_t& k, std::size_t i) {
                 double c = 8.0;
-                for (; k < np && first[k] == i; ++k) c += was_touching_[k] ? 25.0 : 1.0;
+                for (; k < np && first[k] == i; ++k) c += pairs_.touched[k] != 0 ? 25.0 : 1.0;
                 return c;
             };
             // measured seconds per unit of model cost in each old chunk (corrects the model,
@@ -633,8 +636,26 @@ private:
             for (std::size_t q = 1; q < C; ++q)
                 pair_chunk_[q] = static_cast<std::size_t>(
                     std::lower_bound(pairs_.first.begin(), pairs_.first.end(), chunk_[q]) - pairs_.first.begin());
-            const std::size_t reserve = np / (8 * C) + 64;
-            for (auto& s : scratch_) { s.local.reserve(reserve); s.rows.reserve(reserve); s.remote.reserve(reserve / 4); }
+            // records are made for touching pairs only: room for what the touched pairs of the
+            // last evaluation would record in the new chunk, + 25 % for contacts that begin
+            for (std::size_t q = 0; q < C; ++q) {
+                std::size_t local = 0, remote = 0, rows = 0;
+                for (std::size_t k = pair_chunk_[q], row = n; k < pair_chunk_[q + 1]; ++k) {
+                    if (!pairs_.touched[k]) continue;
+                    (pairs_.second[k] < chunk_[q + 1] ? local : remote) += 1;
+                    if (pairs_.first[k] != row) { ++rows; row = pairs_.first[k]; }
+                }
+                auto& s = scratch_[q];
+                // a buffer grown far beyond this (by doubling, or for other chunks) is released
+                auto fit = [&](auto& records, std::size_t r) {
+                    r += r / 4 + 64;
+                    if (records.capacity() > 2 * r) std::remove_reference_t<decltype(records)>().swap(records);
+                    records.reserve(r);
+                };
+                fit(s.local, local);
+                fit(s.rows, rows);
+                fit(s.remote, remote);
+            }
         }
         // sized here (no allocation in the parallel passes); the values of this step's begin pass stay
         for (auto& s : scratch_)
@@ -650,15 +671,34 @@ private:
         if constexpr (Buffered) { s.local.clear(); s.remote.clear(); s.rows.clear(); }
         s.contacts = 0;
         s.excess = -std::numeric_limits<double>::infinity();
-        pair_rows<Periodic, Buffered>(v, pair_chunk_[c], pair_chunk_[c + 1], chunk_[c + 1], s);
+        start_springs(s);
+        pair_rows<Periodic, Buffered>(v, pair_chunk_[c], pair_chunk_[c + 1], chunk_[c + 1], s, c);
+        finish_springs(s, c);
     }
-    /// The rows in pairs [kb, ke) (whole rows); e = end of the chunk's particles. Adds to the
-    /// chunk's contact count and overlap excess.
+    /// Cursors of the evaluation of a chunk's springs: read from the old, write to the new.
+    static void start_springs(ChunkScratch& s) noexcept { s.spring_read = s.spring_written = 0; }
+    /// The chunk's springs are complete: they become its segment of the pair list.
+    void finish_springs(ChunkScratch& s, std::size_t c) noexcept {
+        PairList::SpringSegment& seg = pairs_.segment(c);
+        seg.springs.swap(s.next_springs);
+        seg.count = s.spring_written;
+    }
+    /// The rows in pairs [kb, ke) (whole rows, in segment c of the springs); e = end of the
+    /// chunk's particles. Adds to the chunk's contact count and overlap excess. A pair that
+    /// touched and no longer does drops its spring; one that starts touching starts from zero.
     template <unsigned Periodic, bool Buffered>
-    void pair_rows(const PairView& v, std::size_t kb, std::size_t ke, std::size_t e, ChunkScratch& s) noexcept {
+    void pair_rows(const PairView& v, std::size_t kb, std::size_t ke, std::size_t e, ChunkScratch& s,
+                   std::size_t c) noexcept {
         mark_touching<Periodic>(v, kb, ke);
+        const std::size_t now = count_touching(kb, ke);
+        // room for every spring written here (grows rarely: the buffers are kept)
+        if (s.spring_written + now > s.next_springs.size())
+            s.next_springs.resize(std::max(s.spring_written + now, s.next_springs.size() + s.next_springs.size() / 4 + 64));
         const std::uint8_t* touching = touching_.data();
-        std::uint8_t* was = was_touching_.data();
+        std::uint8_t* had = pairs_.touched.data();
+        const Vec3* old_spring = pairs_.segment(c).springs.data();
+        Vec3* new_spring = s.next_springs.data();
+        std::size_t read = s.spring_read, written = s.spring_written;
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
         std::size_t contacts = 0;
@@ -678,10 +718,14 @@ private:
         };
         for (std::size_t k = kb; k < ke; ++k) {
             if (!touching[k]) {
-                if (was[k]) { v.history[k] = Vec3{}; was[k] = 0; }
+                if (had[k]) { ++read; had[k] = 0; }
                 continue;
             }
-            was[k] = 1;
+            // the spring is advanced in place in the new buffer
+            Vec3& spring = new_spring[written++];
+            if (had[k]) spring = old_spring[read++];
+            else spring = Vec3{};
+            had[k] = 1;
             const std::size_t i = v.first[k], j = v.second[k];
             if (i != row) {
                 flush();
@@ -689,7 +733,7 @@ private:
                 row_f = row_t = Vec3{};
             }
             Vec3 f, nxf;
-            pair_contact<Periodic>(v, k, f, nxf, excess);
+            pair_contact<Periodic>(v, k, spring, f, nxf, excess);
             ++contacts;
             const double rj = v.radius[j];
             const Vec3 tj{rj * nxf.x, rj * nxf.y, rj * nxf.z};
@@ -703,6 +747,8 @@ private:
             row_t += nxf;
         }
         flush();
+        s.spring_read = read;
+        s.spring_written = written;
         s.contacts += contacts;
         s.excess = std::max(s.excess, excess);
     }
@@ -772,13 +818,14 @@ private:
             s.contacts = s.wall_contacts = 0;
             s.excess = s.wall_excess = -std::numeric_limits<double>::infinity();
             if (end_step && check) start_end_sums(s.checks);
+            start_springs(s);
             const auto* first = pairs_.first.data();
             std::size_t kb = 0;
             for (std::size_t b = 0; b < n; b += block_size) {
                 const std::size_t e = std::min(n, b + block_size);
                 const auto ke = static_cast<std::size_t>(
                     std::lower_bound(first + kb, first + pairs_.size(), e) - first);
-                pair_rows<Periodic, false>(v, kb, ke, n, s);
+                pair_rows<Periodic, false>(v, kb, ke, n, s, 0);
                 kb = ke;
                 const double t1 = profile_now();
                 wall_forces(b, e, s.wall_contacts, s.wall_excess);
@@ -788,6 +835,7 @@ private:
                 t_walls += t2 - t1;
                 t_end += t3 - t2;
             }
+            finish_springs(s, 0);
             const double t3 = profile_now();
             begun_ = end_step && begin_next && (!check || checks_pass());
             if (begun_) begin_chunk(0, dt, domain);
@@ -1163,7 +1211,7 @@ private:
     std::vector<std::vector<std::uint32_t>> wall_candidates_;  ///< per wall, sorted particle indices
     std::vector<std::vector<Vec3>> wall_spring_;               ///< per wall, parallel to the candidates
     bool wall_lists_current_ = false;
-    std::vector<std::uint8_t> touching_, was_touching_;
+    std::vector<std::uint8_t> touching_;  ///< scratch of the pair pass: pair k overlaps now
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
     std::vector<ChunkScratch> scratch_;            ///< one per chunk

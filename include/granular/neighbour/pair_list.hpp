@@ -1,16 +1,27 @@
 #pragma once
-// Half neighbour list with contact history stored in a parallel array (LAMMPS
-// fix_neigh_history style): pair k is (first[k], second[k]) with first < second, pairs of
-// one `first` contiguous and in increasing order; history[k] is that pair's tangential spring.
+// Half neighbour list with sparse contact history (LAMMPS fix_neigh_history style, history
+// in arrays parallel to the list): pair k is (first[k], second[k]) with first < second, pairs
+// of one `first` contiguous and in increasing order. touched[k] = 1 when pair k holds a
+// tangential spring (it touched at the last force evaluation). Only those pairs have a spring:
+// in a Verlet list of a flowing chute about one pair in fifteen touches, so a spring per list
+// pair would be 24 B for every pair and most of them zero.
 //
-// When the list is rebuilt, assign() carries the history of every pair present in both the
-// old and the new list (matched by particle index; after a reordering of particles call
-// remap() first). New pairs start at zero; pairs that left the list are dropped. The match is
-// a counting sort of the old active pairs by `first` and a short linear scan of one row:
+// The springs are stored in pair order, in segments of whole pair ranges (the simulator's
+// pair chunks, one per thread): segment s covers pairs [begin_s, begin_{s+1}) and holds, in
+// increasing k, the springs of its pairs with touched[k] = 1. A thread streams the springs of
+// its own segment and writes the next step's ones to a buffer of its own; no lookup per contact.
+//
+// When the list is rebuilt, assign() carries the spring of every touched pair present in both
+// the old and the new list (matched by particle index; after a reordering of particles call
+// remap() first). New pairs start untouched; pairs that left the list are dropped. The match
+// is a counting sort of the old touched pairs by `first` and a short linear scan of one row:
 // O(N + pairs) per rebuild, no map.
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <stdexcept>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -22,46 +33,95 @@ class PairList {
 public:
     using index_type = std::uint32_t;
 
+    /// The springs of the touched pairs of the pairs [begin, next segment's begin), in pair
+    /// order: springs[0, count). The vector may be longer (kept capacity, not history).
+    struct SpringSegment {
+        std::size_t begin = 0;
+        std::size_t count = 0;
+        std::vector<Vec3> springs;
+    };
+
     std::vector<index_type> first;
     std::vector<index_type> second;
-    std::vector<Vec3> history;
+    std::vector<std::uint8_t> touched;  ///< 1: the pair holds a spring (see the segments)
 
     [[nodiscard]] std::size_t size() const noexcept { return first.size(); }
 
     void clear() {
         first.clear();
         second.clear();
-        history.clear();
+        touched.clear();
+        segments_.assign(1, SpringSegment{});
     }
 
-    /// Replace the pairs by (new_first, new_second), carrying history across.
-    /// `n_particles` bounds the particle indices.
+    /// Pairs with a stored spring.
+    [[nodiscard]] std::size_t spring_count() const noexcept {
+        std::size_t c = 0;
+        for (const auto& s : segments_) c += s.count;
+        return c;
+    }
+
+    /// The history as one spring per pair (zero for untouched pairs), e.g. for checkpoints.
+    [[nodiscard]] std::vector<Vec3> history() const {
+        std::vector<Vec3> dense(size(), Vec3{});
+        for_each_spring([&](std::size_t k, const Vec3& h) { dense[k] = h; });
+        return dense;
+    }
+    /// Set the history from one spring per pair: pairs with a non-zero spring become touched
+    /// (a zero spring and no spring are the same contact state). One segment.
+    void set_history(const std::vector<Vec3>& dense) {
+        if (dense.size() != size())
+            throw std::invalid_argument("PairList::set_history: " + std::to_string(dense.size()) +
+                                        " springs for " + std::to_string(size()) + " pairs");
+        if (second.size() != first.size())
+            throw std::invalid_argument("PairList::set_history: first and second differ in length");
+        touched.assign(size(), 0);
+        segments_.assign(1, SpringSegment{});
+        auto& seg = segments_[0];
+        for (std::size_t k = 0; k < size(); ++k)
+            if (!(dense[k] == Vec3{})) {
+                touched[k] = 1;
+                seg.springs.push_back(dense[k]);
+            }
+        seg.count = seg.springs.size();
+    }
+
+    /// Replace the pairs by (new_first, new_second), carrying the springs across (one segment
+    /// afterwards). `n_particles` bounds the particle indices.
     void assign(std::vector<index_type>&& new_first, std::vector<index_type>&& new_second,
                 std::size_t n_particles) {
-        // 1. rows of the old pairs that carry non-zero history, counting-sorted by `first`
+        // 1. the old touched pairs, counting-sorted by `first`
         row_start_.assign(n_particles + 1, 0);
-        std::size_t active = 0;
-        for (std::size_t k = 0; k < first.size(); ++k)
-            if (!(history[k] == Vec3{})) { ++row_start_[first[k] + 1]; ++active; }
+        const std::size_t active = spring_count();
+        for (std::size_t k = 0; k < touched.size(); ++k) row_start_[first[k] + 1] += touched[k];
         for (std::size_t i = 0; i < n_particles; ++i) row_start_[i + 1] += row_start_[i];
         row_partner_.resize(active);
         row_value_.resize(active);
         cursor_.assign(row_start_.begin(), row_start_.end() - 1);
-        for (std::size_t k = 0; k < first.size(); ++k) {
-            if (history[k] == Vec3{}) continue;
+        for_each_spring([&](std::size_t k, const Vec3& h) {
             const auto slot = cursor_[first[k]]++;
             row_partner_[slot] = second[k];
-            row_value_[slot] = history[k];
-        }
+            row_value_[slot] = h;
+        });
         // 2. new list; look each pair up in its old row
         first = std::move(new_first);
         second = std::move(new_second);
-        history.assign(first.size(), Vec3{});
+        touched.assign(first.size(), 0);
+        segments_.resize(1);  // keeps the first segment's storage
+        auto& seg = segments_[0];
+        seg.begin = 0;
+        if (seg.springs.size() < active) seg.springs.resize(active);
+        std::size_t count = 0;
         for (std::size_t k = 0; k < first.size(); ++k) {
             const index_type i = first[k], j = second[k];
             for (auto s = row_start_[i]; s < row_start_[i + 1]; ++s)
-                if (row_partner_[s] == j) { history[k] = row_value_[s]; break; }
+                if (row_partner_[s] == j) {
+                    touched[k] = 1;
+                    seg.springs[count++] = row_value_[s];
+                    break;
+                }
         }
+        seg.count = count;
         // scratch is only needed during a rebuild
         std::vector<index_type>().swap(row_start_);
         std::vector<index_type>().swap(row_partner_);
@@ -70,27 +130,106 @@ public:
     }
 
     /// Particles were reordered: old index a is now new_index_of_old[a]. Re-orients pairs
-    /// (first < second, flipping the sign of the history, which is defined for `first`
-    /// relative to `second`) so that the next assign() matches them.
+    /// (first < second, flipping the sign of the spring, which is defined for `first`
+    /// relative to `second`) so that the next assign() matches them. The list is then no
+    /// longer ordered by `first`: a rebuild must follow.
     void remap(std::span<const std::size_t> new_index_of_old) {
+        std::size_t s = 0, pos = 0;
         for (std::size_t k = 0; k < first.size(); ++k) {
+            while (s + 1 < segments_.size() && k >= segments_[s + 1].begin) { ++s; pos = 0; }
             auto a = static_cast<index_type>(new_index_of_old[first[k]]);
             auto b = static_cast<index_type>(new_index_of_old[second[k]]);
-            if (a > b) { std::swap(a, b); history[k] = -history[k]; }
+            const bool flip = a > b;
+            if (flip) std::swap(a, b);
+            if (touched[k]) {
+                if (flip) segments_[s].springs[pos] = -segments_[s].springs[pos];
+                ++pos;
+            }
             first[k] = a;
             second[k] = b;
         }
     }
 
+    // ---- segments (the simulator's per-thread storage) ------------------------------------
+    [[nodiscard]] std::size_t segment_count() const noexcept { return segments_.size(); }
+    [[nodiscard]] SpringSegment& segment(std::size_t s) noexcept { return segments_[s]; }
+    [[nodiscard]] const SpringSegment& segment(std::size_t s) const noexcept { return segments_[s]; }
+    /// Do the segments begin at bounds[0 .. S-1] (bounds[S] = size())?
+    [[nodiscard]] bool segmented_as(std::span<const std::size_t> bounds) const noexcept {
+        if (bounds.size() != segments_.size() + 1 || bounds.back() != size()) return false;
+        for (std::size_t s = 0; s < segments_.size(); ++s)
+            if (segments_[s].begin != bounds[s]) return false;
+        return true;
+    }
+    /// Split the springs into segments beginning at bounds[0 .. S-1]; bounds[0] = 0,
+    /// bounds[S] = size(), non-decreasing.
+    void resegment(std::span<const std::size_t> bounds) {
+        if (bounds.size() < 2 || bounds.front() != 0 || bounds.back() != size())
+            throw std::invalid_argument("PairList::resegment: bounds must run from 0 to size()");
+        for (std::size_t s = 0; s + 1 < bounds.size(); ++s)
+            if (bounds[s] > bounds[s + 1]) throw std::invalid_argument("PairList::resegment: bounds decrease");
+        std::vector<Vec3> all(spring_count());
+        std::size_t n = 0;
+        for_each_spring([&](std::size_t, const Vec3& h) { all[n++] = h; });
+        segments_.resize(bounds.size() - 1);
+        std::size_t pos = 0;
+        for (std::size_t s = 0; s + 1 < bounds.size(); ++s) {
+            auto& seg = segments_[s];
+            seg.begin = bounds[s];
+            std::size_t c = 0;
+            for (std::size_t k = bounds[s]; k < bounds[s + 1]; ++k) c += touched[k];
+            if (seg.springs.size() < c) seg.springs.resize(c);
+            std::copy(all.begin() + static_cast<std::ptrdiff_t>(pos), all.begin() + static_cast<std::ptrdiff_t>(pos + c),
+                      seg.springs.begin());
+            seg.count = c;
+            pos += c;
+        }
+    }
+
+    /// The invariants: equal lengths, first < second, segments in order from 0, and each
+    /// segment holding as many springs as it has touched pairs. Empty string when they hold.
+    [[nodiscard]] std::string invariant_violation() const {
+        if (second.size() != first.size() || touched.size() != first.size())
+            return "first, second and touched differ in length";
+        if (segments_.empty() || segments_[0].begin != 0) return "the segments do not start at pair 0";
+        for (std::size_t s = 0; s < segments_.size(); ++s) {
+            const std::size_t b = segments_[s].begin;
+            const std::size_t e = s + 1 < segments_.size() ? segments_[s + 1].begin : size();
+            if (b > e || e > size()) return "segment " + std::to_string(s) + " is out of order";
+            std::size_t c = 0;
+            for (std::size_t k = b; k < e; ++k) c += touched[k] != 0 ? 1 : 0;
+            if (c != segments_[s].count || segments_[s].springs.size() < c)
+                return "segment " + std::to_string(s) + " holds " + std::to_string(segments_[s].count) +
+                       " springs for " + std::to_string(c) + " touched pairs";
+        }
+        for (std::size_t k = 0; k < size(); ++k)
+            if (touched[k] > 1) return "touched[" + std::to_string(k) + "] is neither 0 nor 1";
+        return {};
+    }
+
+    /// f(k, spring) for every touched pair, in increasing k.
+    template <class F>
+    void for_each_spring(F&& f) const {
+        for (std::size_t s = 0; s < segments_.size(); ++s) {
+            const std::size_t e = s + 1 < segments_.size() ? segments_[s + 1].begin : touched.size();
+            std::size_t pos = 0;
+            for (std::size_t k = segments_[s].begin; k < e; ++k)
+                if (touched[k]) f(k, segments_[s].springs[pos++]);
+        }
+    }
+
     /// Bytes held (capacity), for memory reports.
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
-        return first.capacity() * sizeof(index_type) + second.capacity() * sizeof(index_type) +
-               history.capacity() * sizeof(Vec3) + row_start_.capacity() * sizeof(index_type) +
-               row_partner_.capacity() * sizeof(index_type) + row_value_.capacity() * sizeof(Vec3) +
-               cursor_.capacity() * sizeof(index_type);
+        std::size_t b = first.capacity() * sizeof(index_type) + second.capacity() * sizeof(index_type) +
+                        touched.capacity() + row_start_.capacity() * sizeof(index_type) +
+                        row_partner_.capacity() * sizeof(index_type) + row_value_.capacity() * sizeof(Vec3) +
+                        cursor_.capacity() * sizeof(index_type);
+        for (const auto& s : segments_) b += s.springs.capacity() * sizeof(Vec3);
+        return b;
     }
 
 private:
+    std::vector<SpringSegment> segments_ = std::vector<SpringSegment>(1);
     std::vector<index_type> row_start_, row_partner_, cursor_;
     std::vector<Vec3> row_value_;
 };
