@@ -82,17 +82,15 @@ public:
         }
         list.assign(std::move(first), std::move(second), n);
         if (keep_buffers_) {
-            // a first build from an empty list grows the candidate buffers by doubling: do not
-            // keep twice what a build needs
+            // a first build from an empty list, or another particle set, may have grown the
+            // candidate buffers beyond what the next build reserves: keep at most a quarter more
             for (auto& f : found_)
-                if (f.capacity() > 2 * f.size() + 4096) f.shrink_to_fit();
+                if (f.capacity() > f.size() + f.size() / 4 + 4096) f.shrink_to_fit();
             return;
         }
         // release the bins and packed positions between builds (they are rebuilt from scratch)
         std::vector<index>().swap(sorted_);
-        std::vector<index>().swap(cursor_);
         std::vector<index>().swap(cell_start_);
-        std::vector<index>().swap(cell_of_);
         std::vector<Packed>().swap(packed_);
         for (auto& f : found_) std::vector<std::pair<index, index>>().swap(f);  // NOLINT(cppcoreguidelines-slicing)
     }
@@ -113,8 +111,8 @@ public:
 
     [[nodiscard]] std::array<std::size_t, 3> dims() const noexcept { return dims_; }
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
-        std::size_t b = (cell_of_.capacity() + cell_start_.capacity() + sorted_.capacity() + cursor_.capacity()) *
-                        sizeof(PairList::index_type) + packed_.capacity() * sizeof(Packed);
+        std::size_t b = (cell_start_.capacity() + sorted_.capacity()) * sizeof(PairList::index_type) +
+                        packed_.capacity() * sizeof(Packed);
         for (const auto& f : found_) b += f.capacity() * sizeof(f[0]);
         return b;
     }
@@ -189,7 +187,8 @@ private:
                 for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
                     // room for every candidate of q: each is written, and kept (o advances) if near
                     const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
-                    if (used + candidates > out.size()) out.resize(std::max(2 * out.size(), used + candidates + 1024));
+                    if (used + candidates > out.size())  // rare: grow by a quarter (the buffer is kept)
+                        out.resize(std::max(out.size() + out.size() / 4, used + candidates + 1024));
                     Pair* o = out.data() + used;
                     const index i = sorted[q];
                     const Packed pi = packed[q];
@@ -277,26 +276,33 @@ private:
         ncells_ = total;
     }
 
+    /// The cell of particle i (the particle's position, wrapped on periodic axes).
+    [[nodiscard]] std::size_t cell_of(const ParticleData& p, std::size_t i) const noexcept {
+        std::size_t idx[3];
+        const double c[3] = {p.x[i], p.y[i], p.z[i]};
+        for (int a = 0; a < 3; ++a) {
+            double u = (c[a] - origin_[a]) * inv_cell_[a];
+            if (periodic_[a]) u -= static_cast<double>(dims_[a]) * std::floor(u / static_cast<double>(dims_[a]));
+            const auto k = static_cast<long long>(u);
+            idx[a] = static_cast<std::size_t>(std::clamp<long long>(k, 0, static_cast<long long>(dims_[a]) - 1));
+        }
+        return idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]);
+    }
+
+    /// Counting sort of the particles by cell: sorted_ in cell order, cell c holding
+    /// sorted_[cell_start_[c], cell_start_[c + 1]). The cell of a particle is computed twice
+    /// (count, then place) instead of stored: 8 bytes per particle less, a few flops more.
     void bin(const ParticleData& p) {
         const std::size_t n = p.size();
-        cell_of_.resize(n);
         cell_start_.assign(ncells_ + 1, 0);
-        for (std::size_t i = 0; i < n; ++i) {
-            std::size_t idx[3];
-            const double c[3] = {p.x[i], p.y[i], p.z[i]};
-            for (int a = 0; a < 3; ++a) {
-                double u = (c[a] - origin_[a]) * inv_cell_[a];
-                if (periodic_[a]) u -= static_cast<double>(dims_[a]) * std::floor(u / static_cast<double>(dims_[a]));
-                const auto k = static_cast<long long>(u);
-                idx[a] = static_cast<std::size_t>(std::clamp<long long>(k, 0, static_cast<long long>(dims_[a]) - 1));
-            }
-            cell_of_[i] = static_cast<PairList::index_type>(idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]));
-            ++cell_start_[cell_of_[i] + 1];
-        }
+        for (std::size_t i = 0; i < n; ++i) ++cell_start_[cell_of(p, i) + 1];
         for (std::size_t c = 0; c < ncells_; ++c) cell_start_[c + 1] += cell_start_[c];
         sorted_.resize(n);
-        cursor_.assign(cell_start_.begin(), cell_start_.end() - 1);
-        for (std::size_t i = 0; i < n; ++i) sorted_[cursor_[cell_of_[i]]++] = static_cast<PairList::index_type>(i);
+        // cell_start_[c] is the cursor of cell c while placing: it ends at the start of cell
+        // c + 1, so the starts are shifted back by one afterwards
+        for (std::size_t i = 0; i < n; ++i) sorted_[cell_start_[cell_of(p, i)]++] = static_cast<PairList::index_type>(i);
+        for (std::size_t c = ncells_; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
+        cell_start_[0] = 0;
     }
 
     std::size_t neighbour_cells(int cx, int cy, int cz, std::array<std::size_t, 27>& out) const {
@@ -334,7 +340,7 @@ private:
     };
     int threads_ = 1;
     bool keep_buffers_ = true;
-    std::vector<PairList::index_type> cell_of_, cell_start_, sorted_, cursor_;
+    std::vector<PairList::index_type> cell_start_, sorted_;
     std::vector<Packed> packed_;
     std::vector<Found> found_;
 };
