@@ -122,6 +122,44 @@ TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread cou
     }
 }
 
+TEST_CASE("pairs at the cutoff are decided as in double precision, also where floats are coarse", "[neighbour]") {
+    // The cell list tests candidates on a single-precision copy of the positions and decides
+    // those within its rounding band in double precision. Pairs 1e-9 of the cutoff inside or
+    // outside it, at x = 1, 3000 and across the periodic seam of a 6000-long cell (float
+    // spacing 2.4e-4 to 4.9e-4 there, so the float test alone cannot tell them apart).
+    const Domain d{{0, 0, 0}, {6000, 9, 0}, {true, false, false}};
+    const double skin = 0.1, ra = 0.5, rb = 0.3, rc = ra + rb + skin;
+    ParticleData p;
+    std::set<std::pair<std::int64_t, std::int64_t>> expected;
+    std::int64_t id = 1;
+    for (const double x0 : {1.0, 2999.7, 5999.6})
+        for (const Vec3 dir : {Vec3{1, 0, 0}, Vec3{0, 1, 0}, (1.0 / std::sqrt(3.0)) * Vec3{1, 1, 1}})
+            for (const double rel : {-1e-9, 1e-9}) {
+                const double s = rc * (1.0 + rel);
+                const double y0 = 2.0 + 4.0 * static_cast<double>(id % 2), z0 = 5.0 * static_cast<double>(id);
+                double xb = x0 + s * dir.x;
+                if (xb >= 6000.0) xb -= 6000.0;  // the partner across the seam
+                p.add(id, ra, 1.0, {x0, y0, z0});
+                p.add(id + 1, rb, 1.0, {xb, y0 + s * dir.y, z0 + s * dir.z});
+                if (rel < 0) expected.insert({id, id + 1});
+                id += 2;
+            }
+    PairList ref;
+    AllPairs(skin).update(p, d, ref);
+    for (const int threads : {1, 2}) {
+        CellGrid grid;
+        grid.set_threads(threads);
+        PairList cells;
+        grid.build_pairs(p, d, skin, cells);
+        std::set<std::pair<std::int64_t, std::int64_t>> found;
+        for (std::size_t k = 0; k < cells.size(); ++k) found.insert({p.id[cells.first[k]], p.id[cells.second[k]]});
+        CHECK(found == expected);
+        CHECK(cells.first == ref.first);
+        CHECK(cells.second == ref.second);
+    }
+    CHECK(expected.size() == 9);
+}
+
 TEST_CASE("a cell grid reused with kept buffers builds the same lists as a fresh one", "[neighbour]") {
     // kept buffers hold the last build's bins and candidates: builds of other particle sets
     // (more, then fewer particles, other domains) must not see them

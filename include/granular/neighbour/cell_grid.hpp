@@ -41,19 +41,31 @@ public:
                     a, d.length(a), 2.0 * cutoff));
         setup_grid(p, d, cutoff);
         bin(p);
-        // positions (wrapped into the period on periodic axes) and radii in cell order: the
-        // candidate loop reads them sequentially and needs one compare-and-add per image
+        // positions (wrapped into the period on periodic axes, relative to the grid's origin)
+        // and radii in cell order, in single precision: the candidate loop reads them
+        // sequentially (16 B per particle instead of 32) and needs one compare-and-add per image
         packed_.resize(n);
-        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
+        exact_ = {&p, L, inv, d.lower, d.periodic, skin};
+        double largest = 0.0;  // of |packed coordinate| and of the periods
         for (std::size_t q = 0; q < n; ++q) {
             const std::size_t i = sorted_[q];
-            double c[3];
-            for (int a = 0; a < 3; ++a) {
-                c[a] = (*coord[a])[i];
-                if (d.periodic[a]) c[a] -= L[a] * std::floor((c[a] - d.lower[a]) * inv[a]);
-            }
-            packed_[q] = {c[0], c[1], c[2], p.radius[i]};
+            const auto c = exact_.position(i);
+            for (int a = 0; a < 3; ++a) largest = std::max(largest, std::abs(c[a] - origin_[a]));
+            packed_[q] = {static_cast<float>(c[0] - origin_[0]), static_cast<float>(c[1] - origin_[1]),
+                          static_cast<float>(c[2] - origin_[2]), static_cast<float>(p.radius[i])};
         }
+        for (int a = 0; a < 3; ++a)
+            if (d.periodic[a]) largest = std::max(largest, L[a]);
+        // Bound on |e_float - e| for e = |dx|^2 - (r_i + r_j + skin)^2 near the cutoff: each
+        // float coordinate, period and radius is off by at most 2^-24 of `largest` (or of the
+        // cutoff); a difference of two, wrapped, by eps = 4 largest 2^-24 per axis, so |dx| by
+        // sqrt(3) eps; with the roundings of the sums and squares (a few 2^-24 of cutoff^2) and
+        // a factor 2 of margin. Candidates with |e_float| <= band are decided in double
+        // precision from the particle arrays, exactly as with double positions: the list does
+        // not depend on the single-precision copy.
+        const double eps = 4.0 * largest * 0x1p-24;
+        band_ = static_cast<float>(2.0 * (2.0 * cutoff * std::sqrt(3.0) * eps + 3.0 * eps * eps +
+                                          16.0 * cutoff * cutoff * 0x1p-24));
         const std::size_t expected = list.size() + list.size() / 8 + 64;  // last list + 12 %
         const auto T = static_cast<std::size_t>(threads_);
         found_.resize(T);
@@ -63,6 +75,7 @@ public:
         for (int a = 0; a < 3; ++a) half = half && !(periodic_[a] && dims_[a] < 3);
         const unsigned mask = (d.periodic[0] ? 1u : 0u) | (d.periodic[1] ? 2u : 0u) | (d.periodic[2] ? 4u : 0u);
         dispatch_scan(half, mask, skin, L, std::make_integer_sequence<unsigned, 8>{});
+        exact_.p = nullptr;  // the particles are only read during the scan
         // counting sort by first, then each row by second: a canonical order
         std::vector<index> row(n + 1, 0);
         std::size_t np = 0;
@@ -163,6 +176,9 @@ private:
         // local pointers: the appends below cannot alias them, so they stay in registers
         const index* sorted = sorted_.data();
         const Packed* packed = packed_.data();
+        const float skin_f = static_cast<float>(skin), band = band_;
+        const std::array<float, 3> Lf{static_cast<float>(L[0]), static_cast<float>(L[1]), static_cast<float>(L[2])};
+        const std::array<float, 3> hf{static_cast<float>(h[0]), static_cast<float>(h[1]), static_cast<float>(h[2])};
         std::size_t used = out.used;
         std::array<std::size_t, 27> nb{};
         std::array<std::pair<std::size_t, std::size_t>, 27> runs{};
@@ -192,15 +208,18 @@ private:
                     Pair* o = out.data() + used;
                     const index i = sorted[q];
                     const Packed pi = packed[q];
-                    const double ri = pi.r + skin;
+                    const float ri = pi.r + skin_f;
                     auto test = [&](std::size_t q2) {
                         const index j = sorted[q2];
                         const Packed& pj = packed[q2];
-                        const double dx = wrapped_difference<(Periodic & 1u) != 0>(pi.x - pj.x, L[0], h[0]);
-                        const double dy = wrapped_difference<(Periodic & 2u) != 0>(pi.y - pj.y, L[1], h[1]);
-                        const double dz = wrapped_difference<(Periodic & 4u) != 0>(pi.z - pj.z, L[2], h[2]);
-                        const double rc = ri + pj.r;
-                        const bool near = dx * dx + dy * dy + dz * dz < rc * rc;
+                        const float dx = wrapped_difference_f<(Periodic & 1u) != 0>(pi.x - pj.x, Lf[0], hf[0]);
+                        const float dy = wrapped_difference_f<(Periodic & 2u) != 0>(pi.y - pj.y, Lf[1], hf[1]);
+                        const float dz = wrapped_difference_f<(Periodic & 4u) != 0>(pi.z - pj.z, Lf[2], hf[2]);
+                        const float rc = ri + pj.r;
+                        const float e = dx * dx + dy * dy + dz * dz - rc * rc;
+                        bool near = e < 0.0f;
+                        if (std::abs(e) <= band) [[unlikely]]
+                            near = exact_.near<Periodic>(i, j);
                         // branch-free append: about one candidate in eight is kept
                         if constexpr (Half) {
                             *o = {std::min(i, j), std::max(i, j)};
@@ -267,7 +286,9 @@ private:
             int a = 0;
             for (int b = 1; b < 3; ++b)
                 if (!periodic_[b] && (periodic_[a] || dims_[b] > dims_[a])) a = b;
-            if (periodic_[a]) break;
+            // only periodic axes left to coarsen (their cells must stay >= the cutoff): stop;
+            // a long periodic axis with few particles keeps its cells
+            if (periodic_[a] || dims_[a] == 1) break;
             total /= dims_[a];
             dims_[a] = std::max<std::size_t>(1, dims_[a] / 2);
             total *= dims_[a];
@@ -331,13 +352,49 @@ private:
         return count;
     }
 
+    /// wrapped_difference in single precision (the candidate test)
+    template <bool Periodic>
+    [[gnu::always_inline]] static inline float wrapped_difference_f(float d, float period, float half_period) noexcept {
+        if constexpr (Periodic) {
+            d -= d > half_period ? period : 0.0f;
+            d += d < -half_period ? period : 0.0f;
+        }
+        return d;
+    }
+
+    /// The candidate test in double precision from the particle arrays: |x_i - x_j| <
+    /// r_i + r_j + skin with the positions wrapped into the period (as the list is defined).
+    struct ExactTest {
+        const ParticleData* p = nullptr;
+        std::array<double, 3> period{}, inverse_period{}, lower{};
+        std::array<bool, 3> periodic{};
+        double skin = 0.0;
+        [[nodiscard]] std::array<double, 3> position(std::size_t i) const noexcept {
+            std::array<double, 3> c{p->x[i], p->y[i], p->z[i]};
+            for (int a = 0; a < 3; ++a)
+                if (periodic[a]) c[a] -= period[a] * std::floor((c[a] - lower[a]) * inverse_period[a]);
+            return c;
+        }
+        template <unsigned Periodic>
+        [[nodiscard]] bool near(std::size_t i, std::size_t j) const noexcept {
+            const auto ci = position(i), cj = position(j);
+            const double dx = wrapped_difference<(Periodic & 1u) != 0>(ci[0] - cj[0], period[0], 0.5 * period[0]);
+            const double dy = wrapped_difference<(Periodic & 2u) != 0>(ci[1] - cj[1], period[1], 0.5 * period[1]);
+            const double dz = wrapped_difference<(Periodic & 4u) != 0>(ci[2] - cj[2], period[2], 0.5 * period[2]);
+            const double rc = (p->radius[i] + skin) + p->radius[j];
+            return dx * dx + dy * dy + dz * dz < rc * rc;
+        }
+    };
+
     std::array<std::size_t, 3> dims_{1, 1, 1};
     std::array<double, 3> origin_{}, extent_{}, inv_cell_{};
     std::array<bool, 3> periodic_{};
     std::size_t ncells_ = 1;
     struct Packed {
-        double x, y, z, r;
+        float x, y, z, r;  ///< position relative to origin_, radius [D]
     };
+    ExactTest exact_;
+    float band_ = 0.0f;  ///< candidates with |e_float| <= band_ are tested in double precision
     int threads_ = 1;
     bool keep_buffers_ = true;
     std::vector<PairList::index_type> cell_start_, sorted_;
