@@ -13,10 +13,12 @@
 // fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <tuple>
@@ -501,6 +503,21 @@ private:
             touching[k] = static_cast<std::uint8_t>(dx * dx + dy * dy + dz * dz < rsum * rsum);
         }
     }
+    /// The first k in [k, end) with a[k] or b[k] non-zero (end if none): 8 flags per test.
+    static std::size_t next_flagged(const std::uint8_t* a, const std::uint8_t* b, std::size_t k,
+                                    std::size_t end) noexcept {
+        if constexpr (std::endian::native == std::endian::little) {
+            for (; k + 8 <= end; k += 8) {
+                std::uint64_t x = 0, y = 0;
+                std::memcpy(&x, a + k, 8);
+                std::memcpy(&y, b + k, 8);
+                if (const std::uint64_t m = x | y; m != 0) return k + static_cast<std::size_t>(std::countr_zero(m) >> 3);
+            }
+        }
+        for (; k < end; ++k)
+            if ((a[k] | b[k]) != 0) return k;
+        return end;
+    }
     /// Pairs of [begin, end) that mark_touching found touching (a vectorised byte sum; counting
     /// inside mark_touching was measured 5 % slower on its loop).
     [[nodiscard]] std::size_t count_touching(std::size_t begin, std::size_t end) const noexcept {
@@ -716,9 +733,12 @@ private:
                 tx[row] -= ri * row_t.x; ty[row] -= ri * row_t.y; tz[row] -= ri * row_t.z;
             }
         };
-        for (std::size_t k = kb; k < ke; ++k) {
-            if (!touching[k]) {
-                if (had[k]) { ++read; had[k] = 0; }
+        // only pairs that touch now or held a spring need work (about 1 in 14 in the chute):
+        // jump from one to the next, 8 flags at a time
+        for (std::size_t k = next_flagged(touching, had, kb, ke); k < ke; k = next_flagged(touching, had, k + 1, ke)) {
+            if (!touching[k]) {  // the contact ended: drop its spring
+                ++read;
+                had[k] = 0;
                 continue;
             }
             // the spring is advanced in place in the new buffer
