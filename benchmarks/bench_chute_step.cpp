@@ -22,12 +22,13 @@ struct BenchOptions {
     std::size_t steps;
     int threads;
     double dt, skin;
+    int check_every;
     bool profile, report;
 };
 
 template <class Simulation>
 void run_benchmark(const BenchOptions& opt) {
-    const auto& [state, steps, threads, dt, skin, profile, report] = opt;
+    const auto& [state, steps, threads, dt, skin, check_every, profile, report] = opt;
         auto setup = granular::setup_from_state_file(state);
     const std::size_t n = setup.state.particles.size();
     Simulation sim(std::move(setup.state.particles),
@@ -37,6 +38,7 @@ void run_benchmark(const BenchOptions& opt) {
                                       o.time_step = dt;
                                       o.threads = threads;
                                       o.profile = profile;
+                                      o.check_every = check_every;
                                       return o;
                                   }(),
                                   granular::VerletList(skin));
@@ -55,7 +57,8 @@ void run_benchmark(const BenchOptions& opt) {
     if (report) print_report("report after");
     fmt::print("state: {} ({} particles, L = {}, W = {}, theta = {})\n", state, n, setup.length, setup.width,
                setup.angle);
-    fmt::print("threads: {}  steps: {}  dt: {:g}  skin: {:g}\n", threads, steps, dt, skin);
+    fmt::print("threads: {}  steps: {}  dt: {:g}  skin: {:g}  checks every {} steps\n", threads, steps, dt, skin,
+               check_every);
     fmt::print("contacts (last step): {} particle-particle, {} wall; {} pairs in the neighbour list\n",
                sim.contact_count(), sim.wall_contact_count(), sim.pairs().size());
     fmt::print("neighbour-list rebuilds: {} (every {:.1f} steps)\n", sim.neighbours().rebuild_count() - rebuilds0,
@@ -92,12 +95,15 @@ int main(int argc, char** argv) {
     int threads = 1;
     double dt = 2e-5, skin = granular::default_verlet_skin;
     bool profile = false, report = false;
+    int check_every = granular::SimulationOptions{}.check_every;
     std::string law = "paper";
     app.add_option("--state", state, "state file (header carries the contact parameters)")->check(CLI::ExistingFile);
     app.add_option("--steps", steps, "number of time steps")->check(CLI::PositiveNumber);
     app.add_option("--threads", threads, "OpenMP threads")->check(CLI::PositiveNumber);
     app.add_option("--dt", dt, "time step [sqrt(D/g)]")->check(CLI::PositiveNumber);
     app.add_option("--skin", skin, "Verlet skin [D]")->check(CLI::PositiveNumber);
+    app.add_option("--check-every", check_every, "run-time checks every this many steps (0: never)")
+        ->check(CLI::Range(0, 1000000000));
     app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");
     app.add_option("--law", law,
                    "contact law: paper (normal force clipped at zero, spring turned into the tangent plane) or "
@@ -113,7 +119,7 @@ int main(int argc, char** argv) {
     if (threads != 1) fmt::print(stderr, "warning: built without OpenMP, running on 1 thread\n");
 #endif
     try {
-        const BenchOptions opt{state, steps, threads, dt, skin, profile, report};
+        const BenchOptions opt{state, steps, threads, dt, skin, check_every, profile, report};
         if (law == "paper") run_benchmark<granular::ChuteSimulation>(opt);
         else run_benchmark<granular::Simulator<granular::LammpsHookeHistory, granular::VerletList, granular::ChuteBoundary>>(opt);
     } catch (const std::exception& e) {

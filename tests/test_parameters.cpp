@@ -652,6 +652,11 @@ TEST_CASE("bench_chute_step: --steps a positive number", "[parameters][cli][benc
     const fs::path d = scratch("bench_steps");
     check_refused(run(bench_exe, d, "--steps 0", false), {"--steps", "Value 0 not in range 0"});
 }
+TEST_CASE("bench_chute_step: --check-every in [0, 1e9]", "[parameters][cli][bench]") {
+    if (!have(bench_exe, GRANULAR_HAVE_BENCHMARKS)) return;
+    const fs::path d = scratch("bench_check_every");
+    check_refused(run(bench_exe, d, "--steps 1 --check-every -1", false), {"--check-every", "-1", "not in range"});
+}
 TEST_CASE("bench_chute_step: --state header must carry the contact parameters", "[parameters][cli][bench]") {
     if (!have(bench_exe, GRANULAR_HAVE_BENCHMARKS)) return;
     const fs::path d = scratch("bench_header");

@@ -243,6 +243,33 @@ TEST_CASE("run(n) equals n single steps bit for bit (the fused begin pass change
     }
 }
 
+TEST_CASE("the begin pass run block by block inside the serial force pass changes nothing", "[determinism]") {
+    // On one thread, a step without checks runs the next step's begin pass on each cache block
+    // (1 024 grains) right after its end kick. With checks every 4th step, fused and unfused
+    // steps alternate; the trajectory must equal that with checks every step (where the begin
+    // pass waits for each step's verdict and runs as a pass of its own). run(n) against n
+    // single steps is tested above.
+    const ChuteParameters c = testing::settling_bed(16, 20, 4);
+    const MaterialTable m = testing::settling_materials();
+    SimulationOptions o{testing::settling_dt};
+    o.sort_every = 1100;
+    auto every = make_chute_simulation(c, m, o);
+    REQUIRE(every.particles().size() > 2 * 1024);  // several blocks
+    o.check_every = 4;
+    auto fourth = make_chute_simulation(c, m, o);
+    every.run(12000);  // the grains have landed: contacts with grains and walls
+    fourth.run(12000);
+    REQUIRE(every.contact_count() > 100);
+    REQUIRE(every.wall_contact_count() > 20);
+    CHECK(fourth.particles().x == every.particles().x);
+    CHECK(fourth.particles().vz == every.particles().vz);
+    CHECK(fourth.particles().wy == every.particles().wy);
+    CHECK(fourth.particles().fx == every.particles().fx);
+    CHECK(fourth.pairs().history() == every.pairs().history());
+    CHECK(fourth.wall_history() == every.wall_history());
+    CHECK(fourth.neighbours().rebuild_count() == every.neighbours().rebuild_count());
+}
+
 TEST_CASE("refresh() re-evaluates the forces without advancing the springs", "[determinism]") {
     // The springs grow by v_t dt once per step, in the step's own force evaluation. A second
     // evaluation at the same state (refresh(), or the one at construction) must leave them as

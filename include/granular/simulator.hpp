@@ -43,7 +43,11 @@ namespace granular {
 
 struct SimulationOptions {
     double time_step = 2.0e-5;          ///< dt [sqrt(D/g)], paper value
-    int check_every = 1;                ///< run-time checks every this many steps (0: never)
+    /// Run-time checks every this many steps (0: never). The checks look at the state of the
+    /// check step (NaN, escape, that step's largest overlap, kinetic energy against the last
+    /// check). On one thread a step without checks runs the next step's begin pass block by
+    /// block inside its force pass (docs/performance.md); the trajectory does not depend on it.
+    int check_every = 1;
     double time_step_safety = 50.0;     ///< dt must be <= t_c / this, t_c of the stiffest contact
     /// OpenMP threads for the step (1: serial). Results are bit-identical for every thread
     /// count: each particle's forces are summed in one fixed order (see force_pass).
@@ -374,15 +378,8 @@ private:
             bool moved = false;
             CheckSums& sums = scratch_[c].checks;
             reset_position_sums(sums);
-            for (std::size_t s = b; s < e; s += block_size) {
-                const std::size_t f = std::min(e, s + block_size);
-                integrator_.begin_step(p_, dt, s, f);
-                boundary_.wrap(p_, s, f);
-                if constexpr (RangedNeighbourSearch<Neighbours>)
-                    moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
-                add_position_sums(s, f, sums);
-                body_forces(s, f);  // the next force evaluation starts from m g (forces_seeded_)
-            }
+            for (std::size_t s = b; s < e; s += block_size)
+                moved = begin_block(s, std::min(e, s + block_size), dt, domain, sums, moved);
             moved_[c] = moved ? 1 : 0;
         }
     }
@@ -558,10 +555,11 @@ private:
     //   F_i = m_i g + sum_{k: second[k] = i} (-f_k)  [increasing k]  + (sum_{k in row i} f_k)
     // (the row sum starts from zero), torques alike. A serial pass over the rows gives exactly
     // this order. The threaded pass splits the rows into chunks of whole rows; a thread
-    // computes its pairs once (springs streamed from its segment of the pair list) and records the contributions to
-    // `second` particles and its row sums; after a barrier each thread adds, to its own
-    // particles, the records of earlier chunks, then its own, then its row sums: the same
-    // additions in the same order, so the trajectory does not depend on the thread count.
+    // computes its pairs once (springs streamed from its segment of the pair list) and
+    // records the contributions to `second` particles and its row sums; after a barrier each
+    // thread adds, to its own particles, the records of earlier chunks, then its own, then
+    // its row sums: the same additions in the same order, so the trajectory does not depend
+    // on the thread count.
 
     /// What pair k adds (negated) to its `second` particle j: f_k and r_j n x F_t.
     struct SecondShare {
@@ -582,6 +580,8 @@ private:
         double position_finite = 0.0;        ///< begin pass: sum of x + y + z (finiteness)
         std::vector<double> closest;         ///< begin pass, per wall: smallest signed distance of a centre
     };
+    /// The next step's begin pass may run per block inside the serial force pass.
+    static constexpr bool can_begin_in_blocks = RangedIntegrator<Integ> && RangedBoundary<Bound>;
     /// The begin pass computes the position sums (else the end pass of a check step does).
     static constexpr bool positions_summed_in_begin_pass = RangedIntegrator<Integ> && RangedBoundary<Bound>;
     /// Per chunk of particles: the records of the threaded pass and the chunk's reductions;
@@ -602,7 +602,8 @@ private:
     };
 
     /// Chunks of whole rows with about equal work: a particle costs like 8 list pairs, a
-    /// touched pair (touching at the last evaluation) like 24 more. Only the balance depends on this.
+    /// touched pair (touching at the last evaluation) like 24 more. Only the balance depends
+    /// on this.
     void build_chunks() {
         const auto C = static_cast<std::size_t>(options_.threads);
         const std::size_t n = p_.size(), np = pairs_.size();
@@ -817,6 +818,21 @@ private:
         }
     }
 
+    /// The begin pass of particles [s, f) (one cache block): kick, drift, wrap, the rebuild
+    /// test (skipped once `moved`), position sums, body forces. Returns moved.
+    bool begin_block(std::size_t s, std::size_t f, double dt, const Domain& domain, CheckSums& sums,
+                     bool moved) noexcept {
+        if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
+            integrator_.begin_step(p_, dt, s, f);
+            boundary_.wrap(p_, s, f);
+            if constexpr (RangedNeighbourSearch<Neighbours>)
+                moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
+            add_position_sums(s, f, sums);
+            body_forces(s, f);  // the next force evaluation starts from m g (forces_seeded_)
+        }
+        return moved;
+    }
+
     /// The whole force pass (and, with end_step, the end of the step) over the chunks.
     template <unsigned Periodic>
     void force_pass(const Domain& domain, bool end_step, bool check, bool begin_next) {
@@ -839,6 +855,14 @@ private:
             s.excess = s.wall_excess = -std::numeric_limits<double>::infinity();
             if (end_step && check) start_end_sums(s.checks);
             start_springs(s);
+            // Without checks this step, the next step's begin pass needs no verdict: it runs on
+            // each block right after the block's end kick, while its data are in cache. A
+            // block is complete then: the rows of later blocks touch only later particles
+            // (second > first), and their walls only their own.
+            const bool begin_in_blocks = end_step && begin_next && !check && can_begin_in_blocks;
+            bool moved = false;
+            if (begin_in_blocks) reset_position_sums(s.checks);
+            double t_begin = 0.0;
             const auto* first = pairs_.first.data();
             std::size_t kb = 0;
             for (std::size_t b = 0; b < n; b += block_size) {
@@ -852,18 +876,25 @@ private:
                 const double t2 = profile_now();
                 if (end_step) end_block(b, e, check, s.checks);
                 const double t3 = profile_now();
+                if (begin_in_blocks) moved = begin_block(b, e, dt, domain, s.checks, moved);
                 t_walls += t2 - t1;
                 t_end += t3 - t2;
+                t_begin += profile_now() - t3;
             }
             finish_springs(s, 0);
             const double t3 = profile_now();
-            begun_ = end_step && begin_next && (!check || checks_pass());
-            if (begun_) begin_chunk(0, dt, domain);
+            if (begin_in_blocks) {
+                begun_ = true;
+                moved_[0] = moved ? 1 : 0;
+            } else {
+                begun_ = end_step && begin_next && (!check || checks_pass());
+                if (begun_) begin_chunk(0, dt, domain);
+            }
             if (prof) {
-                profile_.pairs += (t3 - t0) - t_walls - t_end;
+                profile_.pairs += (t3 - t0) - t_walls - t_end - t_begin;
                 profile_.walls += t_walls;
                 profile_.end_pass += t_end;
-                profile_.begin_pass += profile_now() - t3;
+                profile_.begin_pass += t_begin + profile_now() - t3;
             }
         } else {
             bool verdict = false;  // shared: the checks of this step, judged by one thread
