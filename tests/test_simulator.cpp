@@ -31,6 +31,18 @@ double total_energy(const ParticleData& p, const PairList& l, const Domain& d, d
     }
     return e;
 }
+
+/// Two simulations in the same state bit for bit: positions, velocities, spins, forces,
+/// pair and wall springs.
+template <class Sim>
+void check_same_state(const Sim& a, const Sim& b) {
+    CHECK(a.particles().x == b.particles().x);
+    CHECK(a.particles().vz == b.particles().vz);
+    CHECK(a.particles().wy == b.particles().wy);
+    CHECK(a.particles().fx == b.particles().fx);
+    CHECK(a.pairs().history() == b.pairs().history());
+    CHECK(a.wall_history() == b.wall_history());
+}
 } // namespace
 
 TEST_CASE("elastic frictionless gas in a periodic box conserves energy and momentum", "[conservation]") {
@@ -226,12 +238,7 @@ TEST_CASE("run(n) equals n single steps bit for bit (the fused begin pass change
         a.run(3000);
         for (int s = 0; s < 3000; ++s) b.step();
         CHECK(a.step_count() == b.step_count());
-        CHECK(a.particles().x == b.particles().x);
-        CHECK(a.particles().vz == b.particles().vz);
-        CHECK(a.particles().wy == b.particles().wy);
-        CHECK(a.particles().fx == b.particles().fx);
-        CHECK(a.pairs().history() == b.pairs().history());
-        CHECK(a.wall_history() == b.wall_history());
+        check_same_state(a, b);
         // checks every 3rd step: fused and unfused steps alternate
         o.check_every = 3;
         auto d = make_chute_simulation(c, m, o);
@@ -261,12 +268,7 @@ TEST_CASE("the begin pass run block by block inside the serial force pass change
     fourth.run(12000);
     REQUIRE(every.contact_count() > 100);
     REQUIRE(every.wall_contact_count() > 20);
-    CHECK(fourth.particles().x == every.particles().x);
-    CHECK(fourth.particles().vz == every.particles().vz);
-    CHECK(fourth.particles().wy == every.particles().wy);
-    CHECK(fourth.particles().fx == every.particles().fx);
-    CHECK(fourth.pairs().history() == every.pairs().history());
-    CHECK(fourth.wall_history() == every.wall_history());
+    check_same_state(fourth, every);
     CHECK(fourth.neighbours().rebuild_count() == every.neighbours().rebuild_count());
 }
 

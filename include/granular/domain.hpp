@@ -1,6 +1,7 @@
 #pragma once
 // The simulation box as the neighbour search sees it: per-axis periodicity.
 #include <array>
+#include <concepts>
 #include <cmath>
 
 #include "granular/vec3.hpp"
@@ -36,11 +37,12 @@ struct Domain {
 /// Minimum image for coordinates already wrapped into one period (|d| < L): one compare and
 /// add per direction instead of a rounding. Identical to minimum_image() for such d. A no-op
 /// when the axis is not periodic (compile-time), which is how the hot pair loop uses it.
-template <bool Periodic>
-[[gnu::always_inline]] inline double wrapped_difference(double d, double period, double half_period) noexcept {
+/// Any floating-point type: the cell list's candidate test uses it in single precision.
+template <bool Periodic, std::floating_point T>
+[[gnu::always_inline]] inline T wrapped_difference(T d, T period, T half_period) noexcept {
     if constexpr (Periodic) {
-        d -= d > half_period ? period : 0.0;
-        d += d < -half_period ? period : 0.0;
+        d -= d > half_period ? period : T{0};
+        d += d < -half_period ? period : T{0};
     }
     return d;
 }

@@ -109,7 +109,7 @@ public:
     }
 
     /// Keep the bins, packed positions and candidate buffers between builds (default), or
-    /// release them after each build. Kept, they hold about 80 bytes per particle; released,
+    /// release them after each build. Kept, they hold about 43 bytes per particle; released,
     /// every build allocates them anew, and on the development VM the page faults of that
     /// memory were half the time of a rebuild (docs/performance.md). The list does not depend
     /// on it.
@@ -212,9 +212,9 @@ private:
                     auto test = [&](std::size_t q2) {
                         const index j = sorted[q2];
                         const Packed& pj = packed[q2];
-                        const float dx = wrapped_difference_f<(Periodic & 1u) != 0>(pi.x - pj.x, Lf[0], hf[0]);
-                        const float dy = wrapped_difference_f<(Periodic & 2u) != 0>(pi.y - pj.y, Lf[1], hf[1]);
-                        const float dz = wrapped_difference_f<(Periodic & 4u) != 0>(pi.z - pj.z, Lf[2], hf[2]);
+                        const float dx = wrapped_difference<(Periodic & 1u) != 0>(pi.x - pj.x, Lf[0], hf[0]);
+                        const float dy = wrapped_difference<(Periodic & 2u) != 0>(pi.y - pj.y, Lf[1], hf[1]);
+                        const float dz = wrapped_difference<(Periodic & 4u) != 0>(pi.z - pj.z, Lf[2], hf[2]);
                         const float rc = ri + pj.r;
                         const float e = dx * dx + dy * dy + dz * dz - rc * rc;
                         bool near = e < 0.0f;
@@ -350,16 +350,6 @@ private:
                     out[count++] = idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]);
                 }
         return count;
-    }
-
-    /// wrapped_difference in single precision (the candidate test)
-    template <bool Periodic>
-    [[gnu::always_inline]] static inline float wrapped_difference_f(float d, float period, float half_period) noexcept {
-        if constexpr (Periodic) {
-            d -= d > half_period ? period : 0.0f;
-            d += d < -half_period ? period : 0.0f;
-        }
-        return d;
     }
 
     /// The candidate test in double precision from the particle arrays: |x_i - x_j| <

@@ -76,7 +76,7 @@ public:
 
     void set_threads(int threads) { grid_.set_threads(threads); }
     /// Keep the cell list's build buffers between rebuilds (default; faster) or release them
-    /// (about 80 bytes per particle less between rebuilds); see CellGrid::keep_buffers.
+    /// (about 43 bytes per particle less between rebuilds); see CellGrid::keep_buffers.
     void keep_rebuild_buffers(bool keep) noexcept { grid_.keep_buffers(keep); }
 
     /// Has some particle of [b, e) moved more than skin/2 since the last build? (Also true
