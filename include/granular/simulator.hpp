@@ -719,7 +719,6 @@ private:
         std::size_t read = s.spring_read, written = s.spring_written;
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
-        std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
         constexpr std::size_t none = std::numeric_limits<std::size_t>::max();
         std::size_t row = none;
@@ -755,7 +754,6 @@ private:
             }
             Vec3 f, nxf;
             pair_contact<Periodic>(v, k, spring, f, nxf, excess);
-            ++contacts;
             const double rj = v.radius[j];
             const Vec3 tj{rj * nxf.x, rj * nxf.y, rj * nxf.z};
             if constexpr (Buffered) {
@@ -770,7 +768,7 @@ private:
         flush();
         s.spring_read = read;
         s.spring_written = written;
-        s.contacts += contacts;
+        s.contacts += now;  // the loop visits every touching pair of [kb, ke)
         s.excess = std::max(s.excess, excess);
     }
 
