@@ -81,6 +81,11 @@ void run_benchmark(const BenchOptions& opt) {
             {"checks", q.checks}};
         for (const auto& [name, t] : rows)
             fmt::print("  {:<46} {:8.2f}  {:5.1f} %\n", name, t * per, 100.0 * t / q.total());
+        if (!q.thread_busy.empty()) {
+            fmt::print("busy time per thread in the threaded force pass (us per step):");
+            for (const double t : q.thread_busy) fmt::print(" {:.2f}", t * per);
+            fmt::print("\n");
+        }
     }
     fmt::print("time per step: {:.3f} us\n", 1e6 * s / static_cast<double>(steps));
     fmt::print("particle-steps/s: {:.4g}\n", static_cast<double>(n) * static_cast<double>(steps) / s);

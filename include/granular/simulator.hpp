@@ -34,10 +34,12 @@
 #include "granular/contact/contact_law.hpp"
 #include "granular/error.hpp"
 #include "granular/integrator/integrators.hpp"
+#include "granular/load_balance.hpp"
 #include "granular/materials.hpp"
 #include "granular/neighbour/concepts.hpp"
 #include "granular/neighbour/spatial_sort.hpp"
 #include "granular/particles.hpp"
+#include "granular/team_barrier.hpp"
 
 namespace granular {
 
@@ -81,6 +83,9 @@ struct StepProfile {
     double end_pass = 0.0;         ///< integrator end_step and check sums
     double end_wait = 0.0;         ///< threads: barrier after the end pass (before a fused begin pass)
     double checks = 0.0;           ///< run-time checks (reductions, tests)
+    /// threads: each thread's busy time in the threaded force pass (pairs, records, walls, end
+    /// and fused begin passes; without the waits), to see the load balance
+    std::vector<double> thread_busy;
     std::size_t steps = 0, rebuilds = 0;
     [[nodiscard]] double total() const noexcept {
         return begin_pass + sort + neighbour_check + neighbour_build + pairs + pair_wait + pair_records + walls +
@@ -202,8 +207,9 @@ public:
         for (const auto& w : wall_candidates_) b += w.capacity() * sizeof(std::uint32_t);
         for (const auto& c : scratch_)
             b += (c.local.capacity() + c.remote.capacity()) * sizeof(SecondShare) + c.rows.capacity() * sizeof(RowShare) +
-                 c.checks.closest.capacity() * sizeof(double) + sizeof(ChunkScratch);
-        b += (chunk_.capacity() + pair_chunk_.capacity()) * sizeof(std::size_t);
+                 (c.checks.positions[0].closest.capacity() + c.checks.positions[1].closest.capacity()) * sizeof(double) +
+                 sizeof(ChunkScratch);
+        b += (chunk_.capacity() + pair_chunk_.capacity()) * sizeof(std::size_t) + chunk_share_.capacity() * sizeof(double);
         b += touching_.capacity();
         for (const auto& c : scratch_) b += c.next_springs.capacity() * sizeof(Vec3);
         if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
@@ -363,6 +369,7 @@ private:
             if (scratch_.size() < T) scratch_.resize(T);
             const Domain domain = boundary_.domain();
             for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain); });
+            position_slot_ ^= 1u;
             moved_known_ = RangedNeighbourSearch<Neighbours>;
             forces_seeded_ = true;
         } else {
@@ -372,11 +379,12 @@ private:
     }
 
     /// The begin pass of chunk c, cache-blocked; records whether a particle moved beyond skin/2.
+    /// Its position sums go to the slot after position_slot_ (flipped once every chunk began).
     void begin_chunk(std::size_t c, double dt, const Domain& domain) noexcept {
         if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             bool moved = false;
-            CheckSums& sums = scratch_[c].checks;
+            PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
             reset_position_sums(sums);
             for (std::size_t s = b; s < e; s += block_size)
                 moved = begin_block(s, std::min(e, s + block_size), dt, domain, sums, moved);
@@ -402,7 +410,6 @@ private:
             for (const auto& [i, h] : kept) { wall_candidates_[w].push_back(i); wall_spring_[w].push_back(h); }
         }
         wall_lists_current_ = false;
-        chunk_times_valid_ = false;  // the particles of a chunk are others now
         pairs_.remap(new_of_old);
         neighbours_.invalidate();
     }
@@ -575,10 +582,16 @@ private:
     /// the drift while the positions are in cache (positions do not change until the check; a
     /// sort only permutes them, and these sums do not depend on the order); the velocity sums
     /// from the end pass, after the kick.
+    struct PositionSums {
+        double finite = 0.0;          ///< sum of x + y + z (finiteness)
+        std::vector<double> closest;  ///< per wall: smallest signed distance of a centre
+    };
     struct CheckSums {
         double finite = 0.0, kinetic = 0.0;  ///< end pass: sum of w (finiteness), 2 x kinetic energy
-        double position_finite = 0.0;        ///< begin pass: sum of x + y + z (finiteness)
-        std::vector<double> closest;         ///< begin pass, per wall: smallest signed distance of a centre
+        /// begin pass: the sums of the current positions are in positions[position_slot_]; the
+        /// next begin pass writes the other slot, so that threads may start it while the
+        /// others still judge this step's checks
+        std::array<PositionSums, 2> positions;
     };
     /// The next step's begin pass may run per block inside the serial force pass.
     static constexpr bool can_begin_in_blocks = RangedIntegrator<Integ> && RangedBoundary<Bound>;
@@ -601,9 +614,9 @@ private:
         double model = 0.0;  ///< model cost of this chunk when built
     };
 
-    /// Chunks of whole rows with about equal work: a particle costs like 8 list pairs, a
-    /// touched pair (touching at the last evaluation) like 24 more. Only the balance depends
-    /// on this.
+    /// Chunks of whole rows, each with its thread's share of the work (rebalance_shares): a
+    /// particle costs like 8 list pairs, a touched pair (touching at the last evaluation) like
+    /// 24 more. Only the balance depends on this.
     void build_chunks() {
         const auto C = static_cast<std::size_t>(options_.threads);
         const std::size_t n = p_.size(), np = pairs_.size();
@@ -620,27 +633,23 @@ private:
                 for (; k < np && first[k] == i; ++k) c += pairs_.touched[k] != 0 ? 25.0 : 1.0;
                 return c;
             };
-            // measured seconds per unit of model cost in each old chunk (corrects the model,
-            // and a core slowed by another process); only the balance depends on it
-            std::vector<double> factor(C, 1.0);
-            bool timed = chunk_times_valid_ && old_chunk.size() == C + 1 && old_chunk.back() == n;
-            for (std::size_t c = 0; c < C && timed; ++c) timed = scratch_[c].busy > 0.0 && scratch_[c].model > 0.0;
-            if (timed) {
-                double mean = 0.0;
-                for (std::size_t c = 0; c < C; ++c) mean += (factor[c] = scratch_[c].busy / scratch_[c].model) / static_cast<double>(C);
-                for (auto& f : factor) f = std::clamp(std::sqrt(f / mean), 0.7, 1.4);  // damped: noise
+            // each chunk's share of the model cost follows the measured speed of its thread
+            if (chunk_share_.size() != C) chunk_share_.assign(C, 1.0 / static_cast<double>(C));
+            if (chunk_times_valid_ && old_chunk.size() == C + 1 && old_chunk.back() == n) {
+                std::vector<double> model(C), busy(C);
+                for (std::size_t c = 0; c < C; ++c) { model[c] = scratch_[c].model; busy[c] = scratch_[c].busy; }
+                rebalance_shares(chunk_share_, model, busy);
             }
-            auto scaled_cost = [&](std::size_t& k, std::size_t i, std::size_t& oc) {
-                while (timed && oc + 1 < C && i >= old_chunk[oc + 1]) ++oc;
-                return row_cost(k, i) * factor[oc];
-            };
             double total = 0.0;
-            for (std::size_t i = 0, k = 0, oc = 0; i < n; ++i) total += scaled_cost(k, i, oc);
-            double acc = 0.0;
+            for (std::size_t i = 0, k = 0; i < n; ++i) total += row_cost(k, i);
+            double acc = 0.0, cut = total * chunk_share_[0];
             std::size_t c = 1;
-            for (std::size_t i = 0, k = 0, oc = 0; i < n && c < C; ++i) {
-                acc += scaled_cost(k, i, oc);
-                while (c < C && acc >= total * static_cast<double>(c) / static_cast<double>(C)) chunk_[c++] = i + 1;
+            for (std::size_t i = 0, k = 0; i < n && c < C; ++i) {
+                acc += row_cost(k, i);
+                while (c < C && acc >= cut) {
+                    chunk_[c] = i + 1;
+                    cut += total * chunk_share_[c++];
+                }
             }
             for (; c < C; ++c) chunk_[c] = n;
             // model cost of each new chunk, for the next correction
@@ -677,8 +686,9 @@ private:
         }
         // sized here (no allocation in the parallel passes); the values of this step's begin pass stay
         for (auto& s : scratch_)
-            if (s.checks.closest.size() != boundary_.walls().size())
-                s.checks.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
+            for (auto& slot : s.checks.positions)
+                if (slot.closest.size() != boundary_.walls().size())
+                    slot.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
 
     /// The pairs of chunk c: mark touching, evaluate them, and either add the forces at once
@@ -803,7 +813,7 @@ private:
     /// Reset the sums the end pass of a check step computes.
     void start_end_sums(CheckSums& sums) const {
         reset_velocity_sums(sums);
-        if constexpr (!positions_summed_in_begin_pass) reset_position_sums(sums);
+        if constexpr (!positions_summed_in_begin_pass) reset_position_sums(sums.positions[position_slot_]);
     }
     /// End kick of particles [b, e) (one cache block) and, on a check step, their sums.
     void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums) noexcept {
@@ -811,14 +821,14 @@ private:
             integrator_.end_step(p_, options_.time_step, b, e);
             if (check) {
                 add_velocity_sums(b, e, sums);
-                if constexpr (!positions_summed_in_begin_pass) add_position_sums(b, e, sums);
+                if constexpr (!positions_summed_in_begin_pass) add_position_sums(b, e, sums.positions[position_slot_]);
             }
         }
     }
 
     /// The begin pass of particles [s, f) (one cache block): kick, drift, wrap, the rebuild
     /// test (skipped once `moved`), position sums, body forces. Returns moved.
-    bool begin_block(std::size_t s, std::size_t f, double dt, const Domain& domain, CheckSums& sums,
+    bool begin_block(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
                      bool moved) noexcept {
         if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
             integrator_.begin_step(p_, dt, s, f);
@@ -859,7 +869,8 @@ private:
             // (second > first), and their walls only their own.
             const bool begin_in_blocks = end_step && begin_next && !check && can_begin_in_blocks;
             bool moved = false;
-            if (begin_in_blocks) reset_position_sums(s.checks);
+            PositionSums& next_positions = s.checks.positions[position_slot_ ^ 1u];
+            if (begin_in_blocks) reset_position_sums(next_positions);
             double t_begin = 0.0;
             const auto* first = pairs_.first.data();
             std::size_t kb = 0;
@@ -874,7 +885,7 @@ private:
                 const double t2 = profile_now();
                 if (end_step) end_block(b, e, check, s.checks);
                 const double t3 = profile_now();
-                if (begin_in_blocks) moved = begin_block(b, e, dt, domain, s.checks, moved);
+                if (begin_in_blocks) moved = begin_block(b, e, dt, domain, next_positions, moved);
                 t_walls += t2 - t1;
                 t_end += t3 - t2;
                 t_begin += profile_now() - t3;
@@ -895,7 +906,9 @@ private:
                 profile_.begin_pass += t_begin + profile_now() - t3;
             }
         } else {
-            bool verdict = false;  // shared: the checks of this step, judged by one thread
+            TeamBarrier barrier;  // shared by the team
+            if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads))
+                profile_.thread_busy.resize(static_cast<std::size_t>(options_.threads), 0.0);
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
@@ -909,7 +922,7 @@ private:
                     scratch_[c].busy += wall_clock() - a;
                 }
                 const double t1 = wall_clock();
-#pragma omp barrier
+                barrier.arrive_and_wait(nt);
                 const double t2 = wall_clock();
                 double records = 0.0, walls = 0.0, end = 0.0;
                 for (std::size_t c = tid; c < C; c += nt) {
@@ -929,13 +942,12 @@ private:
                 const double t6 = wall_clock();
                 bool begin = end_step && begin_next;
                 if (begin && check) {
-                    // one thread judges, after every chunk's sums are in; the others wait at the
-                    // end of `single` before reading the verdict: no thread may start its begin
-                    // pass (which rewrites its position sums) while the sums are being read
-#pragma omp barrier
-#pragma omp single
-                    verdict = checks_pass();
-                    begin = verdict;  // the same verdict in every thread
+                    // every thread judges, once every chunk's sums are in: the same sums reduced
+                    // in the same order give the same verdict in every thread. A thread may then
+                    // start its begin pass while another still reads the sums: the begin pass
+                    // writes the other slot of the position sums.
+                    barrier.arrive_and_wait(nt);
+                    begin = checks_pass();
                 }
                 const double t7 = wall_clock();
                 if (begin)
@@ -944,6 +956,7 @@ private:
                         begin_chunk(c, dt, domain);
                         scratch_[c].busy += wall_clock() - a;
                     }
+                if (prof) profile_.thread_busy[tid] += (t1 - t0) + (t6 - t2) + (wall_clock() - t7);
                 if (tid == 0) {
                     begun_ = begin;
                     if (prof) {
@@ -958,6 +971,7 @@ private:
                 }
             }
         }
+        if (begun_) position_slot_ ^= 1u;  // every chunk's next positions are summed
         forces_seeded_ = begun_;  // a fused begin pass seeded the next evaluation's forces
         contacts_ = wall_contacts_ = 0;
         for (const ChunkScratch& s : scratch_) {
@@ -1064,19 +1078,19 @@ private:
         }
     }
 
-    void reset_position_sums(CheckSums& s) const {
-        s.position_finite = 0.0;
+    void reset_position_sums(PositionSums& s) const {
+        s.finite = 0.0;
         s.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
     void reset_velocity_sums(CheckSums& s) const noexcept { s.finite = s.kinetic = 0.0; }
     /// Over particles [b, e): a finiteness sum of the positions and, per wall, the smallest
     /// signed distance of a centre.
-    void add_position_sums(std::size_t b, std::size_t e, CheckSums& s) const noexcept {
+    void add_position_sums(std::size_t b, std::size_t e, PositionSums& s) const noexcept {
         double sum = 0.0;
         const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
 #pragma omp simd reduction(+ : sum)
         for (std::size_t i = b; i < e; ++i) sum += x[i] + y[i] + z[i];
-        s.position_finite += sum;
+        s.finite += sum;
         const auto walls = boundary_.walls();
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
@@ -1110,10 +1124,11 @@ private:
         ke = 0.0;
         for (std::size_t w = 0; w < walls; ++w) closest[w] = std::numeric_limits<double>::infinity();
         for (const ChunkScratch& c : scratch_) {
-            sum += c.checks.finite + c.checks.position_finite;
+            const PositionSums& positions = c.checks.positions[position_slot_];
+            sum += c.checks.finite + positions.finite;
             ke += c.checks.kinetic;
-            for (std::size_t w = 0; w < walls && w < c.checks.closest.size(); ++w)
-                closest[w] = std::min(closest[w], c.checks.closest[w]);
+            for (std::size_t w = 0; w < walls && w < positions.closest.size(); ++w)
+                closest[w] = std::min(closest[w], positions.closest[w]);
         }
         ke *= 0.5;
     }
@@ -1144,10 +1159,10 @@ private:
         if (!sums_ready || scratch_.empty()) {
             if (scratch_.empty()) scratch_.resize(1);
             for (auto& c : scratch_) {
-                reset_position_sums(c.checks);
+                reset_position_sums(c.checks.positions[position_slot_]);
                 reset_velocity_sums(c.checks);
             }
-            add_position_sums(0, n, scratch_[0].checks);
+            add_position_sums(0, n, scratch_[0].checks.positions[position_slot_]);
             add_velocity_sums(0, n, scratch_[0].checks);
         }
         double sum = 0.0, ke = 0.0;
@@ -1263,6 +1278,7 @@ private:
     std::vector<std::uint8_t> touching_;  ///< scratch of the pair pass: pair k overlaps now
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
+    std::vector<double> chunk_share_;  ///< each chunk's share of the model cost (from its thread's speed)
     std::vector<ChunkScratch> scratch_;            ///< one per chunk
     std::vector<double> closest_scratch_;
     std::vector<std::uint8_t> moved_;  ///< per chunk: some particle moved beyond skin/2 (begin pass)
@@ -1277,7 +1293,8 @@ private:
     double wall_overlap_excess_ = -std::numeric_limits<double>::infinity();
     double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
     double history_dt_ = 0.0;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
-    bool forces_seeded_ = false;  ///< the begin pass set F = m g, T = 0 for the coming force evaluation
+    bool forces_seeded_ = false;
+    unsigned position_slot_ = 0;  ///< CheckSums::positions slot of the current positions' sums  ///< the begin pass set F = m g, T = 0 for the coming force evaluation
     double shortest_tc_ = 0.0;
 };
 

@@ -1,0 +1,49 @@
+#pragma once
+// A barrier for the threads of one parallel region (an OpenMP team). The simulator's step has
+// two of them; on the 2-core development VM an OpenMP barrier took 1.5 us and a barrier
+// followed by `omp single` 2.6 us, this one 0.3-0.5 us (docs/performance.md). It spins on the
+// generation counter for a bounded time, then sleeps on it (C++20 atomic wait: a futex on
+// Linux), so a thread that waits long, or shares its core, does not burn the core.
+#include <atomic>
+#include <cstddef>
+
+namespace granular {
+
+class TeamBarrier {
+public:
+    /// Spins (with a pause hint) before a waiting thread sleeps: about 0.1-0.5 ms.
+    static constexpr int spin_limit = 1 << 13;
+
+    /// Wait until `team` threads (every thread of the team, the same number in each) have
+    /// arrived. Writes made before the call by any thread are visible to all after it.
+    void arrive_and_wait(std::size_t team) noexcept {
+        const unsigned generation = generation_.load(std::memory_order_acquire);
+        if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == team) {
+            // the last one: reset the count before releasing the others (they may arrive at
+            // the next barrier as soon as they see the new generation)
+            arrived_.store(0, std::memory_order_relaxed);
+            generation_.store(generation + 1, std::memory_order_release);
+            generation_.notify_all();  // no system call when nobody sleeps
+            return;
+        }
+        for (int k = 0; k < spin_limit; ++k) {
+            if (generation_.load(std::memory_order_acquire) != generation) return;
+            pause();
+        }
+        while (generation_.load(std::memory_order_acquire) == generation) generation_.wait(generation, std::memory_order_acquire);
+    }
+
+private:
+    static void pause() noexcept {
+#if defined(__x86_64__) || defined(__i386__)
+        __builtin_ia32_pause();
+#elif defined(__aarch64__)
+        asm volatile("yield");
+#endif
+    }
+    // on lines of their own: the arrivals do not disturb the spinning readers of the generation
+    alignas(64) std::atomic<std::size_t> arrived_{0};
+    alignas(64) std::atomic<unsigned> generation_{0};
+};
+
+} // namespace granular
