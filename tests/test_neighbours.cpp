@@ -120,6 +120,22 @@ TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread cou
             CHECK(cells.second == ref.second);
         }
     }
+    SECTION("a list long enough for the threaded sort (rows split between threads)") {
+        const Domain wide{{0, 0, 0}, {30, 30, 0}, {true, false, false}};
+        const auto p = random_particles(4000, wide, 29, 6.0);
+        PairList ref;
+        AllPairs(0.6).update(p, wide, ref);
+        REQUIRE(ref.size() > 8192);  // CellGrid sorts rows on several threads above this
+        for (int threads : {1, 2, 3}) {
+            CellGrid grid;
+            grid.set_threads(threads);
+            PairList cells;
+            grid.build_pairs(p, wide, 0.6, cells);
+            INFO("threads " << threads);
+            CHECK(cells.first == ref.first);
+            CHECK(cells.second == ref.second);
+        }
+    }
 }
 
 TEST_CASE("pairs at the cutoff are decided as in double precision, also where floats are coarse", "[neighbour]") {

@@ -627,12 +627,12 @@ private:
         pair_chunk_[C] = np;
         scratch_.resize(C);
         if (C > 1) {
+            // cost[i]: model cost of rows 0 .. i-1 (integers: exact)
+            std::vector<std::uint64_t> cost(n + 1, 0);
             const auto* first = pairs_.first.data();
-            auto row_cost = [&](std::size_t& k, std::size_t i) {
-                double c = 8.0;
-                for (; k < np && first[k] == i; ++k) c += pairs_.touched[k] != 0 ? 25.0 : 1.0;
-                return c;
-            };
+            const std::uint8_t* touched = pairs_.touched.data();
+            for (std::size_t k = 0; k < np; ++k) cost[first[k] + 1] += touched[k] != 0 ? 25u : 1u;
+            for (std::size_t i = 0; i < n; ++i) cost[i + 1] += cost[i] + 8u;
             // each chunk's share of the model cost follows the measured speed of its thread
             if (chunk_share_.size() != C) chunk_share_.assign(C, 1.0 / static_cast<double>(C));
             if (chunk_times_valid_ && old_chunk.size() == C + 1 && old_chunk.back() == n) {
@@ -640,23 +640,18 @@ private:
                 for (std::size_t c = 0; c < C; ++c) { model[c] = scratch_[c].model; busy[c] = scratch_[c].busy; }
                 rebalance_shares(chunk_share_, model, busy);
             }
-            double total = 0.0;
-            for (std::size_t i = 0, k = 0; i < n; ++i) total += row_cost(k, i);
-            double acc = 0.0, cut = total * chunk_share_[0];
-            std::size_t c = 1;
-            for (std::size_t i = 0, k = 0; i < n && c < C; ++i) {
-                acc += row_cost(k, i);
-                while (c < C && acc >= cut) {
-                    chunk_[c] = i + 1;
-                    cut += total * chunk_share_[c++];
-                }
+            // chunk c ends at the first row boundary where the cost reaches the shares of 0 .. c
+            const auto total = static_cast<double>(cost[n]);
+            double cut = 0.0;
+            for (std::size_t c = 1; c < C; ++c) {
+                cut += total * chunk_share_[c - 1];
+                const auto at = std::lower_bound(cost.begin() + 1, cost.end(), cut,
+                                                 [](std::uint64_t v, double x) { return static_cast<double>(v) < x; });
+                chunk_[c] = std::clamp(static_cast<std::size_t>(at - cost.begin()), chunk_[c - 1], n);
             }
-            for (; c < C; ++c) chunk_[c] = n;
             // model cost of each new chunk, for the next correction
-            for (std::size_t q = 0, i = 0, k = 0; q < C; ++q) {
-                double m = 0.0;
-                for (; i < chunk_[q + 1]; ++i) m += row_cost(k, i);
-                scratch_[q].model = m;
+            for (std::size_t q = 0; q < C; ++q) {
+                scratch_[q].model = static_cast<double>(cost[chunk_[q + 1]] - cost[chunk_[q]]);
                 scratch_[q].busy = 0.0;
             }
             chunk_times_valid_ = true;

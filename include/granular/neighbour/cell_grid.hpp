@@ -77,22 +77,8 @@ public:
         dispatch_scan(half, mask, skin, L, std::make_integer_sequence<unsigned, 8>{});
         exact_.p = nullptr;  // the particles are only read during the scan
         // counting sort by first, then each row by second: a canonical order
-        std::vector<index> row(n + 1, 0);
-        std::size_t np = 0;
-        for (const auto& f : found_) {
-            np += f.size();
-            for (const auto& [i, j] : f) ++row[i + 1];
-        }
-        for (std::size_t i = 0; i < n; ++i) row[i + 1] += row[i];
-        std::vector<index> first(np), second(np);
-        for (const auto& f : found_)
-            for (const auto& [i, j] : f) second[row[i]++] = j;  // row[i] ends at the start of row i + 1
-        for (std::size_t i = n; i > 0; --i) row[i] = row[i - 1];
-        row[0] = 0;
-        for (std::size_t i = 0; i < n; ++i) {
-            std::fill(first.begin() + row[i], first.begin() + row[i + 1], static_cast<index>(i));
-            std::sort(second.begin() + row[i], second.begin() + row[i + 1]);
-        }
+        std::vector<index> first, second;
+        sort_pairs(n, first, second);
         list.assign(std::move(first), std::move(second), n);
         if (keep_buffers_) {
             // a first build from an empty list, or another particle set, may have grown the
@@ -237,6 +223,55 @@ private:
                 }
             }
         out.used = used;
+    }
+
+    /// The candidate pairs of found_ as a list in canonical order: rows by `first`, each row by
+    /// `second`. A counting sort over the rows, split into one range of rows per thread: each
+    /// thread reads every buffer and keeps the pairs of its rows (no per-thread histograms).
+    void sort_pairs(std::size_t n, std::vector<PairList::index_type>& first, std::vector<PairList::index_type>& second) {
+        using index = PairList::index_type;
+        std::size_t np = 0;
+        for (const auto& f : found_) np += f.size();
+        first.resize(np);
+        second.resize(np);
+        // row[i + 1]: pairs of row i, then (prefix) the end of row i; the scatter counts it down
+        // to the start of row i, so row i is [row[i + 1], row[i + 2]) with row[n + 1] = np
+        std::vector<index> row(n + 2, 0);
+        row[n + 1] = static_cast<index>(np);
+        const int T = np > 8192 ? threads_ : 1;
+#pragma omp parallel num_threads(T) if (T > 1)
+        {
+#ifdef _OPENMP
+            const auto t = static_cast<std::size_t>(omp_get_thread_num()), nt = static_cast<std::size_t>(omp_get_num_threads());
+#else
+            const std::size_t t = 0, nt = 1;
+#endif
+            const std::size_t rb = n * t / nt, re = n * (t + 1) / nt;
+            auto mine = [rb, re](index i) { return static_cast<std::size_t>(i) - rb < re - rb; };  // unsigned: one compare
+            for (const auto& f : found_)
+                for (const auto& [i, j] : f)
+                    if (mine(i)) ++row[i + 1];
+#pragma omp barrier
+#pragma omp single
+            for (std::size_t i = 0; i < n; ++i) row[i + 1] += row[i];
+            // (implicit barrier)
+            for (const auto& f : found_)
+                for (const auto& [i, j] : f)
+                    if (mine(i)) second[--row[i + 1]] = j;
+#pragma omp barrier
+            for (std::size_t i = rb; i < re; ++i) {
+                const std::size_t b = row[i + 1], e = row[i + 2];
+                std::fill(first.begin() + static_cast<std::ptrdiff_t>(b), first.begin() + static_cast<std::ptrdiff_t>(e),
+                          static_cast<index>(i));
+                // insertion sort: a row holds a few pairs (2 on average in the chute)
+                for (std::size_t k = b + 1; k < e; ++k) {
+                    const index v = second[k];
+                    std::size_t m = k;
+                    for (; m > b && second[m - 1] > v; --m) second[m] = second[m - 1];
+                    second[m] = v;
+                }
+            }
+        }
     }
 
     /// The 13 forward neighbours of a cell ((dz, dy, dx) after (0, 0, 0) in lexicographic
