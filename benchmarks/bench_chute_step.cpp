@@ -78,6 +78,7 @@ void run_benchmark(const BenchOptions& opt) {
             {"wall contacts", q.walls},
             {"end pass (kick, check sums)", q.end_pass},
             {"wait for the other threads (end pass)", q.end_wait},
+            {"wait for the other threads (begin pass)", q.begin_wait},
             {"checks", q.checks}};
         for (const auto& [name, t] : rows)
             fmt::print("  {:<46} {:8.2f}  {:5.1f} %\n", name, t * per, 100.0 * t / q.total());

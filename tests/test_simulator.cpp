@@ -426,3 +426,40 @@ TEST_CASE("restore continues bit-identically to an uninterrupted run", "[restart
     wrong.x.pop_back();
     CHECK_THROWS(b.restore(p, pairs, {}, step, time));
 }
+
+TEST_CASE("a fault between two rebuilds of a threaded run is reported at its own step", "[checks][threads]") {
+    // On threads, the steps between two neighbour rebuilds run in one parallel region; a check
+    // that fails there must stop the run at that step with the state of that step, exactly as
+    // step by step. A settling bed with a tight overlap bound: a grain's overlap creeps past it
+    // while the grains barely move (no rebuild for many steps).
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    const MaterialTable m = testing::settling_materials();
+    SimulationOptions o{testing::settling_dt, 1, 50.0, 2};
+    o.max_overlap_fraction = 0.001;
+    o.profile = true;
+    auto a = make_chute_simulation(c, m, o);
+    auto b = make_chute_simulation(c, m, o);
+    std::string in_run, stepwise;
+    try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
+    std::vector<std::size_t> rebuilds_before;  // rebuild count before each step
+    for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
+        rebuilds_before.push_back(b.neighbours().rebuild_count());
+        try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+    }
+    INFO(in_run);
+    // neither the failing step nor the one before rebuilt: in run() the failing step was one
+    // that the threads went on with inside the parallel region
+    REQUIRE(rebuilds_before.size() >= 2);
+    CHECK(b.neighbours().rebuild_count() == rebuilds_before[rebuilds_before.size() - 2]);
+    REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
+    CHECK(in_run == stepwise);
+    CHECK(a.step_count() == b.step_count());
+    CHECK(a.step_count() > 1000);  // well into the run, after many steps without a rebuild
+    CHECK(a.particles().x == b.particles().x);
+    CHECK(a.particles().vz == b.particles().vz);
+    CHECK(a.particles().wy == b.particles().wy);
+    CHECK(a.pairs().history() == b.pairs().history());
+    // run() went on from step to step inside the parallel region (the barrier between them)
+    CHECK(a.profile().begin_wait > 0.0);
+    CHECK(b.profile().begin_wait == 0.0);
+}

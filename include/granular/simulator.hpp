@@ -12,6 +12,7 @@
 // pass and the pair loop run in chunks over OpenMP threads, and the sums are done in one
 // fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
+#include <cassert>
 #include <array>
 #include <bit>
 #include <chrono>
@@ -83,13 +84,14 @@ struct StepProfile {
     double end_pass = 0.0;         ///< integrator end_step and check sums
     double end_wait = 0.0;         ///< threads: barrier after the end pass (before a fused begin pass)
     double checks = 0.0;           ///< run-time checks (reductions, tests)
+    double begin_wait = 0.0;       ///< threads: barrier after the begin pass, between steps of one parallel region
     /// threads: each thread's busy time in the threaded force pass (pairs, records, walls, end
     /// and fused begin passes; without the waits), to see the load balance
     std::vector<double> thread_busy;
     std::size_t steps = 0, rebuilds = 0;
     [[nodiscard]] double total() const noexcept {
         return begin_pass + sort + neighbour_check + neighbour_build + pairs + pair_wait + pair_records + walls +
-               end_pass + end_wait + checks;
+               end_pass + end_wait + checks + begin_wait;
     }
 };
 
@@ -134,26 +136,36 @@ public:
     /// Advance one time step: integrator.begin_step and wrap (chunked over threads), forces
     /// (neighbour update, pairs, walls), integrator.end_step and the run-time checks, the last
     /// three fused per chunk of particles.
-    void step() { advance(false); }
+    void step() { advance(1); }
     /// `steps` steps. Between two steps of one run the begin pass of the next step runs in the
     /// force pass of the previous one, on each chunk right after its end kick (while its data
     /// are in cache), when the run-time checks of that step pass; the arithmetic per particle
-    /// is the same, so run(n) and n calls of step() give bit-identical trajectories.
+    /// is the same, so run(n) and n calls of step() give bit-identical trajectories. On
+    /// threads, the steps between two neighbour rebuilds (or sorts) run in one parallel region.
     void run(std::size_t steps) {
-        for (std::size_t s = 0; s < steps; ++s) advance(s + 1 < steps);
+        for (std::size_t done = 0; done < steps;) done += advance(steps - done);
     }
 
 private:
-    void advance(bool another_follows) {
+    /// Whether step `step` (counted from 0) ends with the run-time checks.
+    [[nodiscard]] bool check_step(std::size_t step) const noexcept {
+        return options_.check_every > 0 && (step + 1) % static_cast<std::size_t>(options_.check_every) == 0;
+    }
+
+    /// Advance by one step, or more (at most `remaining`) when the threaded force pass goes on
+    /// with the next steps in its parallel region; returns the number of steps done.
+    std::size_t advance(std::size_t remaining) {
         const double dt = options_.time_step;
         const double t0 = profile_now();
         if (!begun_) begin_step_pass(dt);
         begun_ = false;
         if (options_.profile) profile_.begin_pass += profile_now() - t0;
-        const bool check = options_.check_every > 0 && (step_ + 1) % static_cast<std::size_t>(options_.check_every) == 0;
         constexpr bool fused = RangedIntegrator<Integ>;
         constexpr bool can_begin = RangedIntegrator<Integ> && RangedBoundary<Bound>;
-        compute_forces(fused, fused && check, can_begin && another_follows);
+        const std::size_t continued =
+            compute_forces(fused, fused && check_step(step_), can_begin && remaining > 1, remaining - 1);
+        // the steps continued inside the force pass are complete; this is the last one's end
+        const bool check = check_step(step_);
         if constexpr (!fused) integrator_.end_step(p_, dt);
         ++step_;
         time_ = static_cast<double>(step_) * dt + time_origin_;
@@ -166,6 +178,40 @@ private:
             if (options_.profile) profile_.checks += profile_now() - t1;
         }
         if (options_.profile) ++profile_.steps;
+        return continued + 1;
+    }
+
+    /// Inside the threaded force pass, by one thread, between two steps of one parallel region
+    /// (the next step needs no rebuild, sort or new wall lists): the end of step `step_`, as
+    /// advance() does it after its force pass (its checks passed), and the no-rebuild update
+    /// of the neighbour search for the next one (a Verlet list's frame estimate). The other
+    /// threads go on with the next step's pairs meanwhile: none of this is read before the
+    /// next barrier.
+    void continue_in_region(const Domain& domain) noexcept {
+        const double t0 = profile_now();
+        if (check_step(step_)) accept_checked_step();
+        ++step_;
+        time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
+        position_slot_ ^= 1u;  // the begin pass summed the new positions
+        if (options_.profile) ++profile_.steps;
+        if constexpr (RangedNeighbourSearch<Neighbours>) {
+            // moved = false: no rebuild (moved_beyond_half_skin is true for a stale list)
+            [[maybe_unused]] const bool rebuilt = neighbours_.update(p_, domain, pairs_, false);
+            assert(!rebuilt);
+        }
+        if (options_.profile) profile_.neighbour_check += profile_now() - t0;
+    }
+    /// May the step after `step` run in the parallel region of this one? Only the step counts
+    /// and the rebuild flags of the begin pass decide: every thread gets the same answer.
+    [[nodiscard]] bool next_step_in_region(std::size_t step) const noexcept {
+        if constexpr (!RangedNeighbourSearch<Neighbours>) {
+            return false;
+        } else {
+            const std::size_t next = step + 1;
+            if (options_.sort_every > 0 && next % options_.sort_every == 0 && next != last_sort_step_) return false;
+            if (!wall_lists_current_) return false;
+            return std::none_of(moved_.begin(), moved_.end(), [](auto m) { return m != 0; });
+        }
     }
 
 public:
@@ -426,7 +472,9 @@ private:
 
     /// Forces and torques at the current positions. With end_step, the integrator's end_step
     /// (and, with check, the check sums) run fused with the force pass, chunk by chunk.
-    void compute_forces(bool end_step = false, bool check = false, bool begin_next = false) {
+    /// `more`: steps after this one that may run in the same threaded pass (see force_pass);
+    /// returns how many did.
+    std::size_t compute_forces(bool end_step = false, bool check = false, bool begin_next = false, std::size_t more = 0) {
         const double t0 = profile_now();
         if (options_.sort_every > 0 && step_ % options_.sort_every == 0 && step_ != last_sort_step_) {
             sort_particles();
@@ -457,8 +505,10 @@ private:
             profile_.rebuilds += rebuilt ? 1 : 0;
         }
         moved_.resize(chunk_.size() - 1);
-        dispatch_force_pass(domain, end_step, check, begin_next, std::make_integer_sequence<unsigned, 8>{});
+        const std::size_t continued =
+            dispatch_force_pass(domain, end_step, check, begin_next, more, std::make_integer_sequence<unsigned, 8>{});
         if (begun_) moved_known_ = RangedNeighbourSearch<Neighbours>;
+        return continued;
     }
 
     /// Everything the per-pair kernel reads, gathered once per force evaluation.
@@ -837,8 +887,12 @@ private:
     }
 
     /// The whole force pass (and, with end_step, the end of the step) over the chunks.
+    /// Returns the number of steps after this one that ran in its parallel region: on threads,
+    /// when this step's checks pass and the next step needs no rebuild (next_step_in_region),
+    /// the threads go on with it after one barrier instead of ending the region, up to `more`
+    /// steps; the arithmetic is the same as step by step.
     template <unsigned Periodic>
-    void force_pass(const Domain& domain, bool end_step, bool check, bool begin_next) {
+    std::size_t force_pass(const Domain& domain, bool end_step, bool check, bool begin_next, std::size_t more) {
         const PairView v = pair_view(domain);
         const std::size_t C = chunk_.size() - 1;
         const bool prof = options_.profile;
@@ -900,74 +954,104 @@ private:
                 profile_.end_pass += t_end;
                 profile_.begin_pass += t_begin + profile_now() - t3;
             }
+            finish_force_pass();
+            return 0;
         } else {
             TeamBarrier barrier;  // shared by the team
+            std::size_t continued = 0;  // steps after the first done in the region (thread 0 counts)
             if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads))
                 profile_.thread_busy.resize(static_cast<std::size_t>(options_.threads), 0.0);
+            const std::size_t first_step = step_;
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
-                // every phase is timed: the chunks' busy times rebalance them at the next build,
-                // and thread 0's times are the profile (its timeline is the wall-clock time)
-                const double t0 = wall_clock();
-                for (std::size_t c = tid; c < C; c += nt) {
-                    const double a = wall_clock();
-                    if (!seeded) body_forces(chunk_[c], chunk_[c + 1]);
-                    pair_rows<Periodic, true>(v, c);
-                    scratch_[c].busy += wall_clock() - a;
-                }
-                const double t1 = wall_clock();
-                barrier.arrive_and_wait(nt);
-                const double t2 = wall_clock();
-                double records = 0.0, walls = 0.0, end = 0.0;
-                for (std::size_t c = tid; c < C; c += nt) {
-                    const double a = wall_clock();
-                    add_pair_records(c);
-                    const double b = wall_clock();
-                    wall_forces(c);
-                    const double d = wall_clock();
-                    if (end_step) finish_chunk(c, check);
-                    const double e = wall_clock();
-                    scratch_[c].busy += e - a;
-                    records += b - a;
-                    walls += d - b;
-                    end += e - d;
-                }
-                // the next step's begin pass, chunk by chunk, once every chunk passed its checks
-                const double t6 = wall_clock();
-                bool begin = end_step && begin_next;
-                if (begin && check) {
-                    // every thread judges, once every chunk's sums are in: the same sums reduced
-                    // in the same order give the same verdict in every thread. A thread may then
-                    // start its begin pass while another still reads the sums: the begin pass
-                    // writes the other slot of the position sums.
-                    barrier.arrive_and_wait(nt);
-                    begin = checks_pass();
-                }
-                const double t7 = wall_clock();
-                if (begin)
+                bool step_seeded = seeded, step_check = check, step_begin_next = begin_next;
+                for (std::size_t s = 0;; ++s) {
+                    // every phase is timed: the chunks' busy times rebalance them at the next
+                    // build, and thread 0's times are the profile (its timeline is the wall clock)
+                    const double t0 = wall_clock();
                     for (std::size_t c = tid; c < C; c += nt) {
                         const double a = wall_clock();
-                        begin_chunk(c, dt, domain);
+                        if (!step_seeded) body_forces(chunk_[c], chunk_[c + 1]);
+                        pair_rows<Periodic, true>(v, c);
                         scratch_[c].busy += wall_clock() - a;
                     }
-                if (prof) profile_.thread_busy[tid] += (t1 - t0) + (t6 - t2) + (wall_clock() - t7);
-                if (tid == 0) {
-                    begun_ = begin;
-                    if (prof) {
+                    const double t1 = wall_clock();
+                    barrier.arrive_and_wait(nt);
+                    const double t2 = wall_clock();
+                    double records = 0.0, walls = 0.0, end = 0.0;
+                    for (std::size_t c = tid; c < C; c += nt) {
+                        const double a = wall_clock();
+                        add_pair_records(c);
+                        const double b = wall_clock();
+                        wall_forces(c);
+                        const double d = wall_clock();
+                        if (end_step) finish_chunk(c, step_check);
+                        const double e = wall_clock();
+                        scratch_[c].busy += e - a;
+                        records += b - a;
+                        walls += d - b;
+                        end += e - d;
+                    }
+                    // the next step's begin pass, chunk by chunk, once every chunk passed its checks
+                    const double t6 = wall_clock();
+                    bool begin = end_step && step_begin_next;
+                    if (begin && step_check) {
+                        // every thread judges, once every chunk's sums are in: the same sums
+                        // reduced in the same order give the same verdict in every thread. A
+                        // thread may then start its begin pass while another still reads the
+                        // sums: the begin pass writes the other slot of the position sums.
+                        barrier.arrive_and_wait(nt);
+                        begin = checks_pass();
+                    }
+                    const double t7 = wall_clock();
+                    if (begin)
+                        for (std::size_t c = tid; c < C; c += nt) {
+                            const double a = wall_clock();
+                            begin_chunk(c, dt, domain);
+                            scratch_[c].busy += wall_clock() - a;
+                        }
+                    const double t8 = wall_clock();
+                    if (prof) profile_.thread_busy[tid] += (t1 - t0) + (t6 - t2) + (t8 - t7);
+                    if (tid == 0 && prof) {
                         profile_.pairs += t1 - t0;
                         profile_.pair_wait += t2 - t1;
                         profile_.pair_records += records;
                         profile_.walls += walls;
                         profile_.end_pass += end;
                         profile_.end_wait += t7 - t6;
-                        profile_.begin_pass += wall_clock() - t7;
+                        profile_.begin_pass += t8 - t7;
                     }
+                    // the same decision in every thread: begin, s and the step count are the
+                    // same, and the rebuild flags are read after every chunk's begin pass
+                    bool next = begin && s < more;
+                    if (next) {
+                        barrier.arrive_and_wait(nt);
+                        next = next_step_in_region(first_step + s);
+                        if (tid == 0 && prof) profile_.begin_wait += wall_clock() - t8;
+                    }
+                    if (!next) {
+                        if (tid == 0) begun_ = begin;
+                        break;
+                    }
+                    if (tid == 0) {
+                        continue_in_region(domain);
+                        ++continued;
+                    }
+                    step_seeded = true;
+                    step_check = check_step(first_step + s + 1);
+                    step_begin_next = s + 1 < more;
                 }
             }
+            finish_force_pass();
+            return continued;
         }
-        if (begun_) position_slot_ ^= 1u;  // every chunk's next positions are summed
-        forces_seeded_ = begun_;  // a fused begin pass seeded the next evaluation's forces
+    }
+    /// After the force pass of the last step: a fused begin pass summed the next positions
+    /// and seeded the next evaluation's forces; the contact counts and overlaps of the chunks.
+    void finish_force_pass() noexcept {
+        if (begun_) position_slot_ ^= 1u;
+        forces_seeded_ = begun_;
         contacts_ = wall_contacts_ = 0;
         for (const ChunkScratch& s : scratch_) {
             contacts_ += s.contacts;
@@ -993,10 +1077,12 @@ private:
 
     /// Run the force pass compiled for this domain's periodic axes.
     template <unsigned... Masks>
-    void dispatch_force_pass(const Domain& domain, bool end_step, bool check, bool begin_next,
-                             std::integer_sequence<unsigned, Masks...>) {
+    std::size_t dispatch_force_pass(const Domain& domain, bool end_step, bool check, bool begin_next, std::size_t more,
+                                    std::integer_sequence<unsigned, Masks...>) {
         const unsigned mask = periodic_mask(domain);
-        (void)((mask == Masks && (force_pass<Masks>(domain, end_step, check, begin_next), true)) || ...);
+        std::size_t continued = 0;
+        (void)((mask == Masks && (continued = force_pass<Masks>(domain, end_step, check, begin_next, more), true)) || ...);
+        return continued;
     }
 
     /// Particles that can touch each wall until the next neighbour rebuild: those within
