@@ -12,7 +12,6 @@
 // pass and the pair loop run in chunks over OpenMP threads, and the sums are done in one
 // fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
-#include <cassert>
 #include <array>
 #include <bit>
 #include <chrono>
@@ -181,6 +180,12 @@ private:
         return continued + 1;
     }
 
+    /// A ranged neighbour search with a no-rebuild update that cannot throw (VerletList::keep):
+    /// only then may threads go on from step to step inside one parallel region.
+    template <class N>
+    static constexpr bool keeps_list = RangedNeighbourSearch<N> && requires(N& n, const ParticleData& p, const Domain& d) {
+        { n.keep(p, d) } noexcept;
+    };
     /// Inside the threaded force pass, by one thread, between two steps of one parallel region
     /// (the next step needs no rebuild, sort or new wall lists): the end of step `step_`, as
     /// advance() does it after its force pass (its checks passed), and the no-rebuild update
@@ -194,17 +199,13 @@ private:
         time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
         position_slot_ ^= 1u;  // the begin pass summed the new positions
         if (options_.profile) ++profile_.steps;
-        if constexpr (RangedNeighbourSearch<Neighbours>) {
-            // moved = false: no rebuild (moved_beyond_half_skin is true for a stale list)
-            [[maybe_unused]] const bool rebuilt = neighbours_.update(p_, domain, pairs_, false);
-            assert(!rebuilt);
-        }
+        if constexpr (keeps_list<Neighbours>) neighbours_.keep(p_, domain);
         if (options_.profile) profile_.neighbour_check += profile_now() - t0;
     }
     /// May the step after `step` run in the parallel region of this one? Only the step counts
     /// and the rebuild flags of the begin pass decide: every thread gets the same answer.
     [[nodiscard]] bool next_step_in_region(std::size_t step) const noexcept {
-        if constexpr (!RangedNeighbourSearch<Neighbours>) {
+        if constexpr (!keeps_list<Neighbours>) {
             return false;
         } else {
             const std::size_t next = step + 1;

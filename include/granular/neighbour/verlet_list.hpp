@@ -45,7 +45,7 @@ public:
     /// pass over the particles): `moved` = moved_beyond_half_skin over all particles.
     bool update(const ParticleData& p, const Domain& d, PairList& list, bool moved) {
         if (!stale_ && p.size() == x0_.size() && !moved) {
-            estimate_shift(p, d);
+            keep(p, d);
             return false;
         }
         grid_.build_pairs(p, d, skin_, list);
@@ -55,6 +55,10 @@ public:
         ++rebuilds_;
         return true;
     }
+    /// update() when no particle moved beyond skin/2 and the list is current (the caller
+    /// knows, from moved_beyond_half_skin over all particles): the list stays, the frame
+    /// estimate follows the flow. Never rebuilds, never throws.
+    void keep(const ParticleData& p, const Domain& d) noexcept { estimate_shift(p, d); }
     /// The frame shift U [D] the next rebuild test subtracts (zero on non-periodic axes).
     [[nodiscard]] const std::array<double, 3>& frame_shift() const noexcept { return shift_; }
     /// Axes along which the test may use a frame shift (it also needs the axis periodic). A
