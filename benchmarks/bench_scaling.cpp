@@ -2,7 +2,7 @@
 // (L = 20, W = 40, H = 6) is cut to a shorter periodic cell (removing grains that would
 // overlap across the new seam) or replicated along x, keeping W and the hold-up, so the
 // flow is the same at every N. Writes CSV (and prints it); scripts/plot_scaling.py draws it.
-//   bench_scaling [--state FILE] [--csv FILE] [--max-n N] [--work PARTICLE_STEPS]
+//   bench_scaling [--state FILE] [--csv FILE] [--max-n N] [--work PARTICLE_STEPS] [--threads T]
 #include <chrono>
 #include <cmath>
 #include <string>
@@ -58,6 +58,8 @@ int main(int argc, char** argv) {
     app.add_option("--csv", csv, "output CSV");
     app.add_option("--max-n", max_n, "largest N (approximate)")->check(CLI::PositiveNumber);
     app.add_option("--work", work, "particle-steps timed per size")->check(CLI::PositiveNumber);
+    int threads = 1;
+    app.add_option("--threads", threads, "OpenMP threads of the simulator")->check(CLI::Range(1, 1024));
     bool release = false;
     app.add_flag("--release-rebuild-buffers", release,
                  "release the cell list's build buffers after each rebuild (less memory, slower rebuilds)");
@@ -65,7 +67,8 @@ int main(int argc, char** argv) {
     try {
         const auto setup = setup_from_state_file(state);
         auto out = fmt::output_file(csv);
-        out.print("# bench_scaling on {}; dt = 2e-5, Verlet skin {:g}, 1 thread{}\n", state, granular::default_verlet_skin,
+        out.print("# bench_scaling on {}; dt = 2e-5, Verlet skin {:g}, {} thread{}{}\n", state,
+                  granular::default_verlet_skin, threads, threads == 1 ? "" : "s",
                   release ? ", rebuild buffers released" : "");
         out.print("particles,length,steps,seconds,particle_steps_per_s,ns_per_particle_step,bytes_per_particle,"
                   "contacts_per_particle,rebuilds\n");
@@ -77,8 +80,10 @@ int main(int argc, char** argv) {
             const std::size_t n = p.size();
             VerletList neighbours(default_verlet_skin);
             neighbours.keep_rebuild_buffers(!release);
-            ChuteSimulation sim(std::move(p), ChuteBoundary(L, setup.width, setup.angle), setup.materials,
-                                SimulationOptions{2e-5}, neighbours);
+            SimulationOptions options{2e-5};
+            options.threads = threads;
+            ChuteSimulation sim(std::move(p), ChuteBoundary(L, setup.width, setup.angle), setup.materials, options,
+                                neighbours);
             sim.run(200);  // warm-up: first sort and list builds
             const auto steps = std::max<std::size_t>(100, static_cast<std::size_t>(work / static_cast<double>(n)));
             const auto r0 = sim.neighbours().rebuild_count();

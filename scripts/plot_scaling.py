@@ -16,6 +16,12 @@ a = ap.parse_args()
 if a.labels is not None and len(a.labels) != len(a.csv):
     ap.error(f"--labels: {len(a.labels)} labels for {len(a.csv)} CSV files (need one per file)")
 labels = a.labels or [None] * len(a.csv)
+# thread counts from the CSV headers ("..., 2 threads"); named in the title when all are equal
+counts = set()
+for path in a.csv:
+    head = open(path).readline()
+    counts.add(next((w for w, nxt in zip(head.split(), head.split()[1:]) if nxt.rstrip(",") in ("thread", "threads")), "?"))
+threads_note = "" if len(counts) != 1 else (", one thread" if counts == {"1"} else f", {counts.pop()} threads")
 fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
 for n, (path, label) in enumerate(zip(a.csv, labels)):
     lines = [l for l in open(path) if not l.startswith("#")]
@@ -34,7 +40,7 @@ ax[1].set_xlabel("particles N")
 ax[1].set_ylabel("bytes per particle")
 ax[1].set_ylim(bottom=0)
 ax[1].legend(frameon=False, fontsize=8)
-fig.suptitle("granular: chute state (35$^\\circ$, W = 40, H = 6), one thread, dt = 2e-5")
+fig.suptitle("granular: chute state (35$^\\circ$, W = 40, H = 6), dt = 2e-5" + threads_note)
 fig.tight_layout()
 fig.savefig(a.output, dpi=110)
 print("wrote", a.output)

@@ -119,6 +119,7 @@ bool have(const fs::path& exe, bool built) {
 const fs::path chute_exe = fs::path(GRANULAR_BINARY_DIR) / "examples/chute_flow/granular-chute";
 const fs::path kt_exe = fs::path(GRANULAR_BINARY_DIR) / "examples/segregation_theory/segregation_theory";
 const fs::path bench_exe = fs::path(GRANULAR_BINARY_DIR) / "benchmarks/bench_chute_step";
+const fs::path scaling_exe = fs::path(GRANULAR_BINARY_DIR) / "benchmarks/bench_scaling";
 
 /// granular-chute with `args` (plus --quiet --no-plot --output DIR/out).
 void chute_refused(const std::string& name, const std::string& args, std::initializer_list<std::string> parts) {
@@ -656,6 +657,11 @@ TEST_CASE("bench_chute_step: --check-every in [0, 1e9]", "[parameters][cli][benc
     if (!have(bench_exe, GRANULAR_HAVE_BENCHMARKS)) return;
     const fs::path d = scratch("bench_check_every");
     check_refused(run(bench_exe, d, "--steps 1 --check-every -1", false), {"--check-every", "-1", "not in range"});
+}
+TEST_CASE("bench_scaling: --threads in [1, 1024]", "[parameters][cli][bench]") {
+    if (!have(scaling_exe, GRANULAR_HAVE_BENCHMARKS)) return;
+    const fs::path d = scratch("scaling_threads");
+    check_refused(run(scaling_exe, d, "--threads 0", false), {"--threads", "0", "not in range"});
 }
 TEST_CASE("bench_chute_step: --state header must carry the contact parameters", "[parameters][cli][bench]") {
     if (!have(bench_exe, GRANULAR_HAVE_BENCHMARKS)) return;
