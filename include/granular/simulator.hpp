@@ -160,9 +160,8 @@ private:
         begun_ = false;
         if (options_.profile) profile_.begin_pass += profile_now() - t0;
         constexpr bool fused = RangedIntegrator<Integ>;
-        constexpr bool can_begin = RangedIntegrator<Integ> && RangedBoundary<Bound>;
         const std::size_t continued =
-            compute_forces(fused, fused && check_step(step_), can_begin && remaining > 1, remaining - 1);
+            compute_forces(fused, fused && check_step(step_), ranged_begin && remaining > 1, remaining - 1);
         // the steps continued inside the force pass are complete; this is the last one's end
         const bool check = check_step(step_);
         if constexpr (!fused) integrator_.end_step(p_, dt);
@@ -405,12 +404,13 @@ private:
     /// integrator.begin_step, wrap and (for a RangedNeighbourSearch) the rebuild test, fused
     /// per cache block, over the chunks of the force pass (each thread keeps its particles).
     void begin_step_pass(double dt) {
-        if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
+        if constexpr (ranged_begin) {
             const std::size_t n = p_.size();
             const auto T = static_cast<std::size_t>(options_.threads);
             if (chunk_.size() != T + 1 || chunk_.back() != n) {
                 chunk_.resize(T + 1);
                 for (std::size_t c = 0; c <= T; ++c) chunk_[c] = n * c / T;
+                chunk_times_valid_ = false;  // no model cost for these chunks: nothing to rebalance from
             }
             moved_.assign(T, 0);
             if (scratch_.size() < T) scratch_.resize(T);
@@ -428,7 +428,7 @@ private:
     /// The begin pass of chunk c, cache-blocked; records whether a particle moved beyond skin/2.
     /// Its position sums go to the slot after position_slot_ (flipped once every chunk began).
     void begin_chunk(std::size_t c, double dt, const Domain& domain) noexcept {
-        if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
+        if constexpr (ranged_begin) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             bool moved = false;
             PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
@@ -644,10 +644,11 @@ private:
         /// others still judge this step's checks
         std::array<PositionSums, 2> positions;
     };
-    /// The next step's begin pass may run per block inside the serial force pass.
-    static constexpr bool can_begin_in_blocks = RangedIntegrator<Integ> && RangedBoundary<Bound>;
+    /// The begin pass runs over ranges of particles: per chunk and cache block, fused into the
+    /// force pass of the step before (chunk by chunk, or block by block on one thread).
+    static constexpr bool ranged_begin = RangedIntegrator<Integ> && RangedBoundary<Bound>;
     /// The begin pass computes the position sums (else the end pass of a check step does).
-    static constexpr bool positions_summed_in_begin_pass = RangedIntegrator<Integ> && RangedBoundary<Bound>;
+    static constexpr bool positions_summed_in_begin_pass = ranged_begin;
     /// Per chunk of particles: the records of the threaded pass and the chunk's reductions;
     /// aligned to cache lines so that threads never write to the same line.
     struct alignas(64) ChunkScratch {
@@ -876,7 +877,7 @@ private:
     /// test (skipped once `moved`), position sums, body forces. Returns moved.
     bool begin_block(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
                      bool moved) noexcept {
-        if constexpr (RangedIntegrator<Integ> && RangedBoundary<Bound>) {
+        if constexpr (ranged_begin) {
             integrator_.begin_step(p_, dt, s, f);
             boundary_.wrap(p_, s, f);
             if constexpr (RangedNeighbourSearch<Neighbours>)
@@ -917,7 +918,7 @@ private:
             // each block right after the block's end kick, while its data are in cache. A
             // block is complete then: the rows of later blocks touch only later particles
             // (second > first), and their walls only their own.
-            const bool begin_in_blocks = end_step && begin_next && !check && can_begin_in_blocks;
+            const bool begin_in_blocks = end_step && begin_next && !check && ranged_begin;
             bool moved = false;
             PositionSums& next_positions = s.checks.positions[position_slot_ ^ 1u];
             if (begin_in_blocks) reset_position_sums(next_positions);
@@ -1375,8 +1376,8 @@ private:
     double wall_overlap_excess_ = -std::numeric_limits<double>::infinity();
     double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
     double history_dt_ = 0.0;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
-    bool forces_seeded_ = false;
-    unsigned position_slot_ = 0;  ///< CheckSums::positions slot of the current positions' sums  ///< the begin pass set F = m g, T = 0 for the coming force evaluation
+    bool forces_seeded_ = false;  ///< the begin pass set F = m g, T = 0 for the coming force evaluation
+    unsigned position_slot_ = 0;  ///< CheckSums::positions slot of the current positions' sums
     double shortest_tc_ = 0.0;
 };
 

@@ -1,6 +1,6 @@
 #pragma once
-// A barrier for the threads of one parallel region (an OpenMP team). The simulator's step has
-// two of them; on the 2-core development VM an OpenMP barrier took 1.5 us and a barrier
+// A barrier for the threads of one parallel region (an OpenMP team). The simulator's threaded
+// step meets at two or three of them; on the 2-core development VM an OpenMP barrier took 1.5 us and a barrier
 // followed by `omp single` 2.6 us, this one 0.3-0.5 us (docs/performance.md). It spins on the
 // generation counter for a bounded time, then sleeps on it (C++20 atomic wait: a futex on
 // Linux), so a thread that waits long, or shares its core, does not burn the core.
