@@ -56,6 +56,39 @@ inline void drift(ParticleData& p, double h, std::size_t b, std::size_t e) noexc
     drift_one(p.z.data() + b, p.vz.data() + b, h, n);
 }
 inline void drift(ParticleData& p, double h) noexcept { drift(p, h, 0, p.size()); }
+/// kick(h) and, with Drift, drift(dt) of n particles in one loop: each array is read once
+/// (the separate loops read v and x twice); the same operations per particle, so the same
+/// bits. Restrict parameters let the compiler vectorise the loop.
+template <bool Drift>
+inline void kick_drift_arrays(double* __restrict vx, double* __restrict vy, double* __restrict vz,
+                              double* __restrict wx, double* __restrict wy, double* __restrict wz,
+                              double* __restrict x, double* __restrict y, double* __restrict z,
+                              const double* __restrict fx, const double* __restrict fy, const double* __restrict fz,
+                              const double* __restrict tx, const double* __restrict ty, const double* __restrict tz,
+                              const double* __restrict inv_mass, const double* __restrict inv_inertia, double h,
+                              double dt, std::size_t n) noexcept {
+    for (std::size_t i = 0; i < n; ++i) {
+        vx[i] += h * inv_mass[i] * fx[i];
+        vy[i] += h * inv_mass[i] * fy[i];
+        vz[i] += h * inv_mass[i] * fz[i];
+        wx[i] += h * inv_inertia[i] * tx[i];
+        wy[i] += h * inv_inertia[i] * ty[i];
+        wz[i] += h * inv_inertia[i] * tz[i];
+        if constexpr (Drift) {
+            x[i] += dt * vx[i];
+            y[i] += dt * vy[i];
+            z[i] += dt * vz[i];
+        }
+    }
+}
+/// v += h F / m, w += h T / I and, with Drift, x += dt v for particles [b, e), in one loop.
+template <bool Drift>
+inline void kick_drift(ParticleData& p, double h, double dt, std::size_t b, std::size_t e) noexcept {
+    kick_drift_arrays<Drift>(p.vx.data() + b, p.vy.data() + b, p.vz.data() + b, p.wx.data() + b, p.wy.data() + b,
+                             p.wz.data() + b, p.x.data() + b, p.y.data() + b, p.z.data() + b, p.fx.data() + b,
+                             p.fy.data() + b, p.fz.data() + b, p.tx.data() + b, p.ty.data() + b, p.tz.data() + b,
+                             p.inv_mass.data() + b, p.inv_inertia.data() + b, h, dt, e - b);
+}
 } // namespace detail
 
 /// Velocity Verlet (kick-drift-kick), second order for conservative forces.
@@ -64,11 +97,10 @@ struct VelocityVerlet {
     void begin_step(ParticleData& p, double dt) const noexcept { begin_step(p, dt, 0, p.size()); }
     void end_step(ParticleData& p, double dt) const noexcept { end_step(p, dt, 0, p.size()); }
     void begin_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
-        detail::kick(p, 0.5 * dt, b, e);
-        detail::drift(p, dt, b, e);
+        detail::kick_drift<true>(p, 0.5 * dt, dt, b, e);
     }
     void end_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
-        detail::kick(p, 0.5 * dt, b, e);
+        detail::kick_drift<false>(p, 0.5 * dt, dt, b, e);
     }
 };
 
