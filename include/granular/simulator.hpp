@@ -22,6 +22,7 @@
 #include <limits>
 #include <string>
 #include <tuple>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -32,6 +33,7 @@
 
 #include "granular/boundary/concepts.hpp"
 #include "granular/contact/contact_law.hpp"
+#include "granular/contact/linear_spring_dashpot_x8.hpp"
 #include "granular/error.hpp"
 #include "granular/integrator/integrators.hpp"
 #include "granular/load_balance.hpp"
@@ -540,6 +542,14 @@ private:
                 options_.max_overlap_fraction};
     }
 
+    /// The pair kernel runs eight contacts at a time in AVX-512 lanes: the paper's law on a
+    /// target with AVX-512F (the same bits as pair_contact; linear_spring_dashpot_x8.hpp).
+#if defined(__AVX512F__)
+    static constexpr bool contacts_in_lanes = std::is_same_v<Contact, LinearSpringDashpot>;
+#else
+    static constexpr bool contacts_in_lanes = false;
+#endif
+
     /// Pass 1 of the pair loop, branch-free: touching[k] = 1 when pair k overlaps (an explicit
     /// '#pragma omp simd' with gathers was measured 5 % slower on the AMD EPYC dev machine). Most pairs of a Verlet list are not in contact (96 % in the bench state), so
     /// this cheap test over all pairs plus the full kernel over the touching ones is faster
@@ -790,27 +800,14 @@ private:
                 tx[row] -= ri * row_t.x; ty[row] -= ri * row_t.y; tz[row] -= ri * row_t.z;
             }
         };
-        // only pairs that touch now or held a spring need work (about 1 in 14 in the chute):
-        // jump from one to the next, 8 flags at a time
-        for (std::size_t k = next_flagged(touching, had, kb, ke); k < ke; k = next_flagged(touching, had, k + 1, ke)) {
-            if (!touching[k]) {  // the contact ended: drop its spring
-                ++read;
-                had[k] = 0;
-                continue;
-            }
-            // the spring is advanced in place in the new buffer
-            Vec3& spring = new_spring[written++];
-            if (had[k]) spring = old_spring[read++];
-            else spring = Vec3{};
-            had[k] = 1;
+        // the contact's forces, in pair order: the same additions in the same order on every path
+        auto add_contact = [&](std::size_t k, const Vec3& f, const Vec3& nxf) {
             const std::size_t i = v.first[k], j = v.second[k];
             if (i != row) {
                 flush();
                 row = i;
                 row_f = row_t = Vec3{};
             }
-            Vec3 f, nxf;
-            pair_contact<Periodic>(v, k, spring, f, nxf, excess);
             const double rj = v.radius[j];
             const Vec3 tj{rj * nxf.x, rj * nxf.y, rj * nxf.z};
             if constexpr (Buffered) {
@@ -821,6 +818,76 @@ private:
             }
             row_f += f;
             row_t += nxf;
+        };
+        // only pairs that touch now or held a spring need work (about 1 in 14 in the chute):
+        // jump from one to the next, 8 flags at a time
+#if defined(__AVX512F__)
+        if constexpr (contacts_in_lanes) {
+            // the paper's law eight contacts at a time (linear_spring_dashpot_x8.hpp), in
+            // batches of up to batch_size: springs in, kernel, then the forces in pair order
+            constexpr std::size_t batch_size = 64;
+            alignas(64) std::array<std::uint32_t, batch_size> batch{}, batch_i{}, batch_j{};
+            alignas(64) std::array<ContactLanes8, batch_size / 8> lanes;
+            __m512d lane_excess = _mm512_set1_pd(-std::numeric_limits<double>::infinity());
+            std::size_t in_batch = 0;
+            auto run_batch = [&] {
+                for (std::size_t q = in_batch; q % 8 != 0; ++q) {  // fill the last group with its last contact
+                    batch[q] = batch[q - 1];
+                    batch_i[q] = batch_i[q - 1];
+                    batch_j[q] = batch_j[q - 1];
+                    for (int a = 0; a < 3; ++a) lanes[q / 8].spring[a][q % 8] = lanes[(q - 1) / 8].spring[a][(q - 1) % 8];
+                }
+                for (std::size_t g = 0; g * 8 < in_batch; ++g)
+                    linear_spring_dashpot_x8<Periodic>(v, batch_i.data() + 8 * g, batch_j.data() + 8 * g, lanes[g],
+                                                       lane_excess);
+                for (std::size_t q = 0; q < in_batch; ++q) {
+                    const ContactLanes8& l = lanes[q / 8];
+                    const std::size_t u = q % 8;
+                    new_spring[written++] = Vec3{l.spring[0][u], l.spring[1][u], l.spring[2][u]};
+                    add_contact(batch[q], Vec3{l.force[0][u], l.force[1][u], l.force[2][u]},
+                                Vec3{l.n_cross_ft[0][u], l.n_cross_ft[1][u], l.n_cross_ft[2][u]});
+                }
+                in_batch = 0;
+            };
+            for (std::size_t k = next_flagged(touching, had, kb, ke); k < ke; k = next_flagged(touching, had, k + 1, ke)) {
+                if (!touching[k]) {  // the contact ended: drop its spring
+                    ++read;
+                    had[k] = 0;
+                    continue;
+                }
+                const Vec3 spring = had[k] ? old_spring[read++] : Vec3{};
+                had[k] = 1;
+                ContactLanes8& l = lanes[in_batch / 8];
+                l.spring[0][in_batch % 8] = spring.x;
+                l.spring[1][in_batch % 8] = spring.y;
+                l.spring[2][in_batch % 8] = spring.z;
+                batch_i[in_batch] = v.first[k];
+                batch_j[in_batch] = v.second[k];
+                batch[in_batch++] = static_cast<std::uint32_t>(k);
+                if (in_batch == batch_size) run_batch();
+            }
+            if (in_batch > 0) run_batch();
+            alignas(64) std::array<double, 8> lane_max{};
+            _mm512_store_pd(lane_max.data(), lane_excess);
+            for (const double x : lane_max) excess = std::max(excess, x);
+        } else
+#endif
+        {
+            for (std::size_t k = next_flagged(touching, had, kb, ke); k < ke; k = next_flagged(touching, had, k + 1, ke)) {
+                if (!touching[k]) {  // the contact ended: drop its spring
+                    ++read;
+                    had[k] = 0;
+                    continue;
+                }
+                // the spring is advanced in place in the new buffer
+                Vec3& spring = new_spring[written++];
+                if (had[k]) spring = old_spring[read++];
+                else spring = Vec3{};
+                had[k] = 1;
+                Vec3 f, nxf;
+                pair_contact<Periodic>(v, k, spring, f, nxf, excess);
+                add_contact(k, f, nxf);
+            }
         }
         flush();
         s.spring_read = read;

@@ -1,0 +1,195 @@
+// The paper's contact law in AVX-512 lanes (linear_spring_dashpot_x8.hpp) against the scalar
+// law (LinearSpringDashpot::evaluate with the pair geometry written out here): the same bits
+// for every contact of a flowing binary mixture, on sticking, sliding and new (zero-spring)
+// contacts and on mixed material pairs; and whole runs of the simulator with the lanes (the
+// chute's law) against the same law through the scalar path (a distinct type), bit for bit.
+#include <catch2/catch.hpp>
+
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <granular/bench_state.hpp>
+#include <granular/chute.hpp>
+#include <granular/contact/linear_spring_dashpot_x8.hpp>
+
+using namespace granular;
+
+namespace {
+
+/// The paper's law through the generic scalar path of the simulator (not the lanes).
+struct ScalarPaperLaw : LinearSpringDashpot {};
+static_assert(ContactModel<ScalarPaperLaw>);
+
+/// The pointers the kernel reads, named as the simulator's PairView.
+struct View {
+    const std::uint32_t *first, *second;
+    const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *mass;
+    const int* species;
+    const LinearSpringDashpot::parameters* params;
+    int species_count;
+    std::array<double, 3> period, half_period;
+    double dt;
+    double max_overlap_fraction;
+};
+
+/// Reference: one contact with the scalar law (the geometry as in Simulator::pair_contact).
+void scalar_contact(const View& v, std::size_t i, std::size_t j, Vec3& spring, Vec3& force, Vec3& n_cross_ft,
+                    double& excess) {
+    const double dx = wrapped_difference<true>(v.x[i] - v.x[j], v.period[0], v.half_period[0]);
+    const double dy = v.y[i] - v.y[j], dz = v.z[i] - v.z[j];
+    const double r2 = dx * dx + dy * dy + dz * dz;
+    const double ri = v.radius[i], rj = v.radius[j], rsum = ri + rj;
+    const double d = std::sqrt(r2);
+    const double inv_d = 1.0 / d;
+    const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
+    const Vec3 wsum{ri * v.wx[i] + rj * v.wx[j], ri * v.wy[i] + rj * v.wy[j], ri * v.wz[i] + rj * v.wz[j]};
+    const Vec3 vrel = Vec3{v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]} - cross(wsum, n);
+    const double mi = v.mass[i], mj = v.mass[j];
+    const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
+    excess = std::max(excess, kin.overlap - v.max_overlap_fraction * std::min(ri, rj));
+    const ContactForce f =
+        LinearSpringDashpot::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, spring, v.dt);
+    force = f.force;
+    n_cross_ft = cross(n, f.tangential);
+}
+
+bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
+
+/// A flowing binary mixture: the shared flowing state's grains with y < 10 in a 10-wide
+/// channel, every third one made species 1 and 30 % heavier, the others 0.05 % smaller (the radii only
+/// shrink: no new overlaps), after `steps` steps.
+ChuteSimulation flowing_mixture(const MaterialTable& m, std::size_t steps, int threads = 1) {
+    const auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+    const ParticleData& all = setup.state.particles;
+    ParticleData p;
+    double width = 0.0;
+    for (std::size_t i = 0; i < all.size(); ++i) {
+        if (all.y[i] >= 10.0) continue;
+        const bool large = all.id[i] % 3 == 0;
+        const double r = large ? all.radius[i] : 0.9995 * all.radius[i];
+        p.add(all.id[i], r, large ? 1.3 * all.mass[i] : all.mass[i], all.position(i), all.velocity(i),
+              all.angular_velocity(i), large ? 1 : 0);
+        width = std::max(width, all.y[i] + r);
+    }
+    SimulationOptions o;
+    o.threads = threads;
+    ChuteSimulation sim(std::move(p), ChuteBoundary(setup.length, width + 1e-3, setup.angle), m, o,
+                        VerletList(default_verlet_skin));
+    sim.run(steps);
+    return sim;
+}
+
+MaterialTable mixed_materials() {
+    // the large species stiffer, more dissipative and rougher: every entry of a row differs
+    MaterialTable m = MaterialTable::paper(2);
+    MaterialPair large = paper_grain_grain();
+    large.normal_stiffness *= 1.5;
+    large.normal_restitution = 0.8;
+    large.friction = 0.3;
+    MaterialPair mixed = paper_grain_grain();
+    mixed.tangential_restitution = 0.5;
+    m.set_pair(1, 1, large);
+    m.set_pair(0, 1, mixed);
+    return m;
+}
+
+} // namespace
+
+TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact", "[contact][x8]") {
+#if !defined(__AVX512F__)
+    WARN("built without AVX-512F: the eight-lane kernel is not compiled, nothing to compare");
+#else
+    {
+        const MaterialTable m = GENERATE(MaterialTable::paper(2), mixed_materials());
+        auto sim = flowing_mixture(m, 50);
+        const ParticleData& p = sim.particles();
+        const PairList& pairs = sim.pairs();
+        const ChuteBoundary& b = sim.boundary();
+        const auto L = b.domain().periods();
+        const View v{pairs.first.data(), pairs.second.data(), p.x.data(), p.y.data(), p.z.data(), p.vx.data(),
+                     p.vy.data(), p.vz.data(), p.wx.data(), p.wy.data(), p.wz.data(), p.radius.data(),
+                     p.mass.data(), p.species.data(), sim.tables().pair.data(), sim.tables().species_count,
+                     {L[0], L[1], L[2]}, {0.5 * L[0], 0.5 * L[1], 0.5 * L[2]}, 2e-5, 0.1};
+        std::vector<std::uint32_t> first, second;
+        int mixed_pairs = 0;
+        for (std::size_t k = 0; k < pairs.size(); ++k) {
+            const std::size_t i = pairs.first[k], j = pairs.second[k];
+            const double dx = wrapped_difference<true>(p.x[i] - p.x[j], L[0], 0.5 * L[0]);
+            const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
+            if (dx * dx + dy * dy + dz * dz >= rs * rs) continue;  // the kernel sees touching pairs only
+            first.push_back(pairs.first[k]);
+            second.push_back(pairs.second[k]);
+            mixed_pairs += p.species[i] != p.species[j] ? 1 : 0;
+        }
+        REQUIRE(first.size() > 100);
+        REQUIRE(mixed_pairs > 10);
+        // springs: zero (a new contact), small (sticking), large (sliding)
+        const double scale = GENERATE(0.0, 1e-5, 1e-2);
+        int sliding = 0;
+        double excess_scalar = -std::numeric_limits<double>::infinity();
+        __m512d excess_lanes = _mm512_set1_pd(-std::numeric_limits<double>::infinity());
+        std::size_t differing = 0;
+        for (std::size_t c0 = 0; c0 < first.size(); c0 += 8) {
+            std::array<std::uint32_t, 8> fi{}, se{};
+            ContactLanes8 lanes;
+            std::array<Vec3, 8> spring{};
+            for (std::size_t l = 0; l < 8; ++l) {
+                const std::size_t c = std::min(c0 + l, first.size() - 1);  // a short batch repeats its last
+                fi[l] = first[c];
+                se[l] = second[c];
+                spring[l] = scale * Vec3{std::sin(1.0 + double(c)), std::cos(2.0 * double(c)), std::sin(0.3 * double(c))};
+                lanes.spring[0][l] = spring[l].x;
+                lanes.spring[1][l] = spring[l].y;
+                lanes.spring[2][l] = spring[l].z;
+            }
+            linear_spring_dashpot_x8<1u>(v, fi.data(), se.data(), lanes, excess_lanes);
+            for (std::size_t l = 0; l < 8 && c0 + l < first.size(); ++l) {
+                Vec3 s = spring[l], f, t;
+                scalar_contact(v, fi[l], se[l], s, f, t, excess_scalar);
+                const Vec3 s8{lanes.spring[0][l], lanes.spring[1][l], lanes.spring[2][l]};
+                const Vec3 f8{lanes.force[0][l], lanes.force[1][l], lanes.force[2][l]};
+                const Vec3 t8{lanes.n_cross_ft[0][l], lanes.n_cross_ft[1][l], lanes.n_cross_ft[2][l]};
+                differing += same_bits(s, s8) && same_bits(f, f8) && same_bits(t, t8) ? 0 : 1;
+                // sliding: the tangential force sits on the Coulomb cone, |F_t| = mu F_n
+                const std::size_t i = fi[l], j = se[l];
+                const Vec3 dx{wrapped_difference<true>(p.x[i] - p.x[j], L[0], 0.5 * L[0]), p.y[i] - p.y[j], p.z[i] - p.z[j]};
+                const Vec3 n = (1.0 / norm(dx)) * dx;
+                const double fn = dot(f, n), ft = norm(f - fn * n);
+                const double mu = sim.tables().pair[static_cast<std::size_t>(p.species[i] * 2 + p.species[j])].tangential.friction;
+                sliding += fn > 0.0 && std::abs(ft - mu * fn) <= 1e-9 * fn ? 1 : 0;
+            }
+        }
+        alignas(64) std::array<double, 8> lane{};
+        _mm512_store_pd(lane.data(), excess_lanes);
+        double excess = -std::numeric_limits<double>::infinity();
+        for (const double x : lane) excess = std::max(excess, x);
+        CAPTURE(scale, first.size(), sliding);
+        CHECK(differing == 0);
+        CHECK(excess == excess_scalar);
+        if (scale == 1e-2) CHECK(sliding > static_cast<int>(first.size()) / 2);  // the sliding branch is taken
+        if (scale == 1e-5) CHECK(sliding < static_cast<int>(first.size()));      // and the sticking one
+    }
+#endif
+}
+
+TEST_CASE("a run with the law in lanes equals the scalar path bit for bit", "[contact][x8][determinism]") {
+    const MaterialTable m = GENERATE(MaterialTable::paper(2), mixed_materials());
+    const int threads = GENERATE(1, 2);
+    auto lanes = flowing_mixture(m, 0, threads);
+    SimulationOptions o;
+    o.threads = threads;
+    Simulator<ScalarPaperLaw, VerletList, ChuteBoundary> scalar(lanes.particles(), lanes.boundary(), m, o,
+                                                                VerletList(default_verlet_skin));
+    lanes.run(600);
+    scalar.run(600);
+    REQUIRE(lanes.contact_count() > 20);
+    CHECK(lanes.contact_count() == scalar.contact_count());
+    CHECK(lanes.particles().x == scalar.particles().x);
+    CHECK(lanes.particles().vy == scalar.particles().vy);
+    CHECK(lanes.particles().wz == scalar.particles().wz);
+    CHECK(lanes.pairs().history() == scalar.pairs().history());
+}
