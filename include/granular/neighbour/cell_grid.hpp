@@ -132,7 +132,7 @@ private:
     template <bool Half, unsigned Periodic>
     void scan_all(double skin, const std::array<double, 3>& L) {
         const auto nslabs = static_cast<long long>(dims_[2]);
-        const auto T = static_cast<std::size_t>(threads_);
+        [[maybe_unused]] const auto T = static_cast<std::size_t>(threads_);  // read with OpenMP only
         const std::array<double, 3> h{0.5 * L[0], 0.5 * L[1], 0.5 * L[2]};
         // each thread appends to its buffer, sized once here (zero-filled once per build)
         for (auto& f : found_) {
@@ -238,7 +238,7 @@ private:
         // to the start of row i, so row i is [row[i + 1], row[i + 2]) with row[n + 1] = np
         std::vector<index> row(n + 2, 0);
         row[n + 1] = static_cast<index>(np);
-        const int T = np > 8192 ? threads_ : 1;
+        [[maybe_unused]] const int T = np > 8192 ? threads_ : 1;  // read with OpenMP only
 #pragma omp parallel num_threads(T) if (T > 1)
         {
 #ifdef _OPENMP
