@@ -10,6 +10,7 @@
 
 #include <granular/contact/contact_law.hpp>
 #include <granular/contact/linear_spring_dashpot_x8.hpp>
+#include <granular/contact/pair_contact.hpp>
 #include <granular/domain.hpp>
 #include <granular/random.hpp>
 
@@ -67,16 +68,7 @@ struct PairArrays {
     std::vector<int> species;
     std::vector<LinearSpringDashpot::parameters> params;
 };
-struct View {
-    const std::uint32_t *first, *second;
-    const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *mass;
-    const int* species;
-    const LinearSpringDashpot::parameters* params;
-    int species_count;
-    std::array<double, 3> period, half_period;
-    double dt;
-    double max_overlap_fraction;
-};
+using View = PairView<LinearSpringDashpot::parameters>;
 PairArrays make_pairs(std::size_t pairs, double tangential_speed, double friction) {
     random_engine rng(5);
     PairArrays a;
@@ -118,19 +110,10 @@ void run_pairs_scalar(benchmark::State& state, double tangential_speed, double f
     Vec3 sum{};
     for (auto _ : state) {
         for (std::size_t k = 0; k < n; ++k) {
-            const std::size_t i = v.first[k], j = v.second[k];
-            const double dx = wrapped_difference<true>(v.x[i] - v.x[j], v.period[0], v.half_period[0]);
-            const double dy = v.y[i] - v.y[j], dz = v.z[i] - v.z[j];
-            const double ri = v.radius[i], rj = v.radius[j];
-            const double d = std::sqrt(dx * dx + dy * dy + dz * dz), inv_d = 1.0 / d;
-            const Vec3 nrm{dx * inv_d, dy * inv_d, dz * inv_d};
-            const Vec3 wsum{ri * v.wx[i] + rj * v.wx[j], ri * v.wy[i] + rj * v.wy[j], ri * v.wz[i] + rj * v.wz[j]};
-            const Vec3 vrel = Vec3{v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]} - cross(wsum, nrm);
-            const double mi = v.mass[i], mj = v.mass[j];
-            const ContactKinematics kin{nrm, ri + rj - d, vrel, std::sqrt(mi * mj / (mi + mj))};
-            const ContactForce f = LinearSpringDashpot::evaluate(
-                v.params[v.species[i] * v.species_count + v.species[j]], kin, history[k], v.dt);
-            sum += f.force + cross(nrm, f.tangential);
+            Vec3 force, n_cross_ft;
+            double excess = 0.0;
+            pair_contact<1u, LinearSpringDashpot>(v, v.first[k], v.second[k], history[k], force, n_cross_ft, excess);
+            sum += force + n_cross_ft;
         }
         benchmark::DoNotOptimize(sum);
         benchmark::ClobberMemory();

@@ -1,5 +1,6 @@
 // The paper's contact law in AVX-512 lanes (linear_spring_dashpot_x8.hpp) against the scalar
-// law (LinearSpringDashpot::evaluate with the pair geometry written out here): the same bits
+// pair kernel (pair_contact.hpp with LinearSpringDashpot, the simulator's scalar path, which
+// the analytic, conservation and LAMMPS tests check): the same bits
 // for every contact of a flowing binary mixture, on sticking, sliding and new (zero-spring)
 // contacts and on mixed material pairs; and whole runs of the simulator with the lanes (the
 // chute's law) against the same law through the scalar path (a distinct type), bit for bit.
@@ -24,38 +25,7 @@ namespace {
 struct ScalarPaperLaw : LinearSpringDashpot {};
 static_assert(ContactModel<ScalarPaperLaw>);
 
-/// The pointers the kernel reads, named as the simulator's PairView.
-struct View {
-    const std::uint32_t *first, *second;
-    const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *mass;
-    const int* species;
-    const LinearSpringDashpot::parameters* params;
-    int species_count;
-    std::array<double, 3> period, half_period;
-    double dt;
-    double max_overlap_fraction;
-};
-
-/// Reference: one contact with the scalar law (the geometry as in Simulator::pair_contact).
-void scalar_contact(const View& v, std::size_t i, std::size_t j, Vec3& spring, Vec3& force, Vec3& n_cross_ft,
-                    double& excess) {
-    const double dx = wrapped_difference<true>(v.x[i] - v.x[j], v.period[0], v.half_period[0]);
-    const double dy = v.y[i] - v.y[j], dz = v.z[i] - v.z[j];
-    const double r2 = dx * dx + dy * dy + dz * dz;
-    const double ri = v.radius[i], rj = v.radius[j], rsum = ri + rj;
-    const double d = std::sqrt(r2);
-    const double inv_d = 1.0 / d;
-    const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
-    const Vec3 wsum{ri * v.wx[i] + rj * v.wx[j], ri * v.wy[i] + rj * v.wy[j], ri * v.wz[i] + rj * v.wz[j]};
-    const Vec3 vrel = Vec3{v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]} - cross(wsum, n);
-    const double mi = v.mass[i], mj = v.mass[j];
-    const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
-    excess = std::max(excess, kin.overlap - v.max_overlap_fraction * std::min(ri, rj));
-    const ContactForce f =
-        LinearSpringDashpot::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, spring, v.dt);
-    force = f.force;
-    n_cross_ft = cross(n, f.tangential);
-}
+using View = PairView<LinearSpringDashpot::parameters>;
 
 bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
 
@@ -149,7 +119,7 @@ TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact
             linear_spring_dashpot_x8<1u>(v, fi.data(), se.data(), lanes, excess_lanes);
             for (std::size_t l = 0; l < 8 && c0 + l < first.size(); ++l) {
                 Vec3 s = spring[l], f, t;
-                scalar_contact(v, fi[l], se[l], s, f, t, excess_scalar);
+                pair_contact<1u, LinearSpringDashpot>(v, fi[l], se[l], s, f, t, excess_scalar);
                 const Vec3 s8{lanes.spring[0][l], lanes.spring[1][l], lanes.spring[2][l]};
                 const Vec3 f8{lanes.force[0][l], lanes.force[1][l], lanes.force[2][l]};
                 const Vec3 t8{lanes.n_cross_ft[0][l], lanes.n_cross_ft[1][l], lanes.n_cross_ft[2][l]};

@@ -34,6 +34,7 @@
 #include "granular/boundary/concepts.hpp"
 #include "granular/contact/contact_law.hpp"
 #include "granular/contact/linear_spring_dashpot_x8.hpp"
+#include "granular/contact/pair_contact.hpp"
 #include "granular/error.hpp"
 #include "granular/integrator/integrators.hpp"
 #include "granular/load_balance.hpp"
@@ -514,17 +515,9 @@ private:
         return continued;
     }
 
-    /// Everything the per-pair kernel reads, gathered once per force evaluation.
-    struct PairView {
-        const PairList::index_type *first, *second;
-        const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *mass;
-        const int* species;
-        const parameters* params;
-        int species_count;
-        std::array<double, 3> period, half_period;
-        double dt;
-        double max_overlap_fraction;
-    };
+    /// Everything the per-pair kernel reads (contact/pair_contact.hpp).
+    using PairView = granular::PairView<parameters>;
+    static_assert(std::is_same_v<PairList::index_type, std::uint32_t>, "PairView reads the list as 32-bit indices");
     static std::array<double, 3> half_periods(const Domain& d) noexcept {
         auto h = d.periods();
         for (auto& x : h) x *= 0.5;
@@ -592,31 +585,6 @@ private:
         return count;
     }
 
-    /// Pass 2, for a touching pair k with tangential spring `spring` (advanced here): geometry,
-    /// contact-point velocity, contact law. Gives the force on `first` and n x F_t (the torque
-    /// on either body is -r n x F_t), and keeps the largest overlap beyond the allowed fraction.
-    template <unsigned Periodic>
-    [[gnu::always_inline]] static inline void pair_contact(const PairView& v, std::size_t k, Vec3& spring, Vec3& force,
-                                                           Vec3& n_cross_ft, double& overlap_excess) noexcept {
-        const std::size_t i = v.first[k], j = v.second[k];
-        const double dx = wrapped_difference<(Periodic & 1u) != 0>(v.x[i] - v.x[j], v.period[0], v.half_period[0]);
-        const double dy = wrapped_difference<(Periodic & 2u) != 0>(v.y[i] - v.y[j], v.period[1], v.half_period[1]);
-        const double dz = wrapped_difference<(Periodic & 4u) != 0>(v.z[i] - v.z[j], v.period[2], v.half_period[2]);
-        const double r2 = dx * dx + dy * dy + dz * dz;
-        const double ri = v.radius[i], rj = v.radius[j], rsum = ri + rj;
-        const double d = std::sqrt(r2);
-        const double inv_d = 1.0 / d;
-        const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
-        const Vec3 wsum{ri * v.wx[i] + rj * v.wx[j], ri * v.wy[i] + rj * v.wy[j], ri * v.wz[i] + rj * v.wz[j]};
-        const Vec3 vrel = Vec3{v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]} - cross(wsum, n);
-        const double mi = v.mass[i], mj = v.mass[j];
-        const ContactKinematics kin{n, rsum - d, vrel, std::sqrt(mi * mj / (mi + mj))};
-        overlap_excess = std::max(overlap_excess, kin.overlap - v.max_overlap_fraction * std::min(ri, rj));
-        const ContactForce f =
-            Contact::evaluate(v.params[v.species[i] * v.species_count + v.species[j]], kin, spring, v.dt);
-        force = f.force;
-        n_cross_ft = cross(n, f.tangential);
-    }
 
     // ---- Pair forces: one fixed summation order, any number of threads -------------------
     // The half list is ordered by `first` (rows). Each particle's force is summed as
@@ -885,7 +853,7 @@ private:
                 else spring = Vec3{};
                 had[k] = 1;
                 Vec3 f, nxf;
-                pair_contact<Periodic>(v, k, spring, f, nxf, excess);
+                pair_contact<Periodic, Contact>(v, v.first[k], v.second[k], spring, f, nxf, excess);
                 add_contact(k, f, nxf);
             }
         }

@@ -9,12 +9,9 @@
 // (its aggregate Vec3 / ContactKinematics copies block the loop vectoriser; docs/performance.md).
 // Each lane performs the scalar kernel's IEEE operations in the scalar kernel's order (no
 // fused multiply-add; std::max / std::min / a conditional as compare-and-blend with the same
-// NaN behaviour), so the results are the same bits as Simulator::pair_contact with
+// NaN behaviour), so the results are the same bits as pair_contact (pair_contact.hpp) with
 // LinearSpringDashpot; tests/test_contact_x8.cpp checks it on every pair of a flowing state,
 // and a whole run against the scalar path.
-//
-// `View` is the simulator's PairView (pointers to the particle arrays, the pair list, the
-// parameter table, periods, dt, the allowed overlap fraction).
 #include <cstddef>
 #include <cstdint>
 #include <type_traits>
@@ -24,6 +21,7 @@
 #endif
 
 #include "granular/contact/contact_law.hpp"
+#include "granular/contact/pair_contact.hpp"
 
 namespace granular {
 
@@ -95,8 +93,9 @@ template <bool Periodic>
 /// Contacts of the particle pairs (first[q], second[q]), q = 0..7 (all touching; repeat the
 /// last pair to fill a short batch). Reads and writes `lanes.spring`, writes the forces; the
 /// largest overlap excess delta - f r_min is folded into `excess` lane by lane (std::max order).
-template <unsigned Periodic, class View>
-[[gnu::always_inline]] inline void linear_spring_dashpot_x8(const View& v, const std::uint32_t* first,
+template <unsigned Periodic>
+[[gnu::always_inline]] inline void linear_spring_dashpot_x8(const PairView<LinearSpringDashpot::parameters>& v,
+                                                           const std::uint32_t* first,
                                                            const std::uint32_t* second, ContactLanes8& lanes,
                                                            __m512d& excess) noexcept {
     using namespace detail_x8;
