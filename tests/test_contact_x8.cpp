@@ -4,6 +4,8 @@
 // for every contact of a flowing binary mixture, on sticking, sliding and new (zero-spring)
 // contacts and on mixed material pairs; and whole runs of the simulator with the lanes (the
 // chute's law) against the same law through the scalar path (a distinct type), bit for bit.
+// Built without AVX-512F (the portable CI build) both only warn; .ci/run also builds and runs
+// this file with -march=native, where the machine has AVX-512 the comparisons run.
 #include <catch2/catch.hpp>
 
 #include <array>
@@ -27,7 +29,9 @@ static_assert(ContactModel<ScalarPaperLaw>);
 
 using View = PairView<LinearSpringDashpot::parameters>;
 
+#if defined(__AVX512F__)
 bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
+#endif
 
 /// A flowing binary mixture: the shared flowing state's grains with y < 10 in a 10-wide
 /// channel, every third one made species 1 and 30 % heavier, the others 0.05 % smaller (the radii only
@@ -147,6 +151,9 @@ TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact
 }
 
 TEST_CASE("a run with the law in lanes equals the scalar path bit for bit", "[contact][x8][determinism]") {
+#if !defined(__AVX512F__)
+    WARN("built without AVX-512F: both runs would take the scalar path, nothing to compare");
+#else
     const MaterialTable m = GENERATE(MaterialTable::paper(2), mixed_materials());
     const int threads = GENERATE(1, 2);
     auto lanes = flowing_mixture(m, 0, threads);
@@ -162,4 +169,5 @@ TEST_CASE("a run with the law in lanes equals the scalar path bit for bit", "[co
     CHECK(lanes.particles().vy == scalar.particles().vy);
     CHECK(lanes.particles().wz == scalar.particles().wz);
     CHECK(lanes.pairs().history() == scalar.pairs().history());
+#endif
 }
