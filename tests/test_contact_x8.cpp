@@ -21,6 +21,7 @@
 
 using namespace granular;
 
+#if defined(__AVX512F__)  // the helpers of the comparisons below (without AVX-512F they only warn)
 namespace {
 
 /// The paper's law through the generic scalar path of the simulator (not the lanes).
@@ -29,9 +30,7 @@ static_assert(ContactModel<ScalarPaperLaw>);
 
 using View = PairView<LinearSpringDashpot::parameters>;
 
-#if defined(__AVX512F__)
 bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
-#endif
 
 /// A flowing binary mixture: the shared flowing state's grains with y < 10 in a 10-wide
 /// channel, every third one made species 1 and 30 % heavier, the others 0.05 % smaller (the radii only
@@ -72,6 +71,7 @@ MaterialTable mixed_materials() {
 }
 
 } // namespace
+#endif
 
 TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact", "[contact][x8]") {
 #if !defined(__AVX512F__)
