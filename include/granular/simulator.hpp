@@ -769,8 +769,7 @@ private:
             }
         };
         // the contact's forces, in pair order: the same additions in the same order on every path
-        auto add_contact = [&](std::size_t k, const Vec3& f, const Vec3& nxf) {
-            const std::size_t i = v.first[k], j = v.second[k];
+        auto add_contact = [&](std::size_t i, std::size_t j, const Vec3& f, const Vec3& nxf) {
             if (i != row) {
                 flush();
                 row = i;
@@ -794,13 +793,12 @@ private:
             // the paper's law eight contacts at a time (linear_spring_dashpot_x8.hpp), in
             // batches of up to batch_size: springs in, kernel, then the forces in pair order
             constexpr std::size_t batch_size = 64;
-            alignas(64) std::array<std::uint32_t, batch_size> batch{}, batch_i{}, batch_j{};
+            alignas(64) std::array<std::uint32_t, batch_size> batch_i{}, batch_j{};
             alignas(64) std::array<ContactLanes8, batch_size / 8> lanes;
             __m512d lane_excess = _mm512_set1_pd(-std::numeric_limits<double>::infinity());
             std::size_t in_batch = 0;
             auto run_batch = [&] {
                 for (std::size_t q = in_batch; q % 8 != 0; ++q) {  // fill the last group with its last contact
-                    batch[q] = batch[q - 1];
                     batch_i[q] = batch_i[q - 1];
                     batch_j[q] = batch_j[q - 1];
                     for (int a = 0; a < 3; ++a) lanes[q / 8].spring[a][q % 8] = lanes[(q - 1) / 8].spring[a][(q - 1) % 8];
@@ -812,7 +810,7 @@ private:
                     const ContactLanes8& l = lanes[q / 8];
                     const std::size_t u = q % 8;
                     new_spring[written++] = Vec3{l.spring[0][u], l.spring[1][u], l.spring[2][u]};
-                    add_contact(batch[q], Vec3{l.force[0][u], l.force[1][u], l.force[2][u]},
+                    add_contact(batch_i[q], batch_j[q], Vec3{l.force[0][u], l.force[1][u], l.force[2][u]},
                                 Vec3{l.n_cross_ft[0][u], l.n_cross_ft[1][u], l.n_cross_ft[2][u]});
                 }
                 in_batch = 0;
@@ -830,8 +828,7 @@ private:
                 l.spring[1][in_batch % 8] = spring.y;
                 l.spring[2][in_batch % 8] = spring.z;
                 batch_i[in_batch] = v.first[k];
-                batch_j[in_batch] = v.second[k];
-                batch[in_batch++] = static_cast<std::uint32_t>(k);
+                batch_j[in_batch++] = v.second[k];
                 if (in_batch == batch_size) run_batch();
             }
             if (in_batch > 0) run_batch();
@@ -852,9 +849,10 @@ private:
                 if (had[k]) spring = old_spring[read++];
                 else spring = Vec3{};
                 had[k] = 1;
+                const std::size_t i = v.first[k], j = v.second[k];
                 Vec3 f, nxf;
-                pair_contact<Periodic, Contact>(v, v.first[k], v.second[k], spring, f, nxf, excess);
-                add_contact(k, f, nxf);
+                pair_contact<Periodic, Contact>(v, i, j, spring, f, nxf, excess);
+                add_contact(i, j, f, nxf);
             }
         }
         flush();

@@ -26,9 +26,6 @@
 namespace granular {
 
 #if defined(__AVX512F__)
-/// The eight-lane kernel exists on this target (compiled with AVX-512F).
-inline constexpr bool has_contact_x8 = true;
-
 /// Outputs and the spring of eight contacts, one array of eight per component.
 struct ContactLanes8 {
     alignas(64) double spring[3][8];      ///< in: xi before the step; out: xi after  [D]
@@ -194,8 +191,6 @@ template <unsigned Periodic>
     _mm512_store_pd(lanes.n_cross_ft[1], ty);
     _mm512_store_pd(lanes.n_cross_ft[2], tz);
 }
-#else
-inline constexpr bool has_contact_x8 = false;
 #endif
 
 } // namespace granular
