@@ -7,6 +7,7 @@
 #include <map>
 #include <vector>
 
+#include <granular/bench_state.hpp>
 #include <granular/chute.hpp>
 #include <granular/random.hpp>
 
@@ -200,6 +201,40 @@ TEST_CASE("trajectory does not depend on the thread count", "[determinism][threa
     CHECK(a.particles().wz == c3.particles().wz);
     CHECK(a.particles().fz == c3.particles().fz);
     CHECK(a.wall_history() == c3.wall_history());
+}
+
+TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[determinism][threads]") {
+    // The shared flowing state (9 167 grains at 9.5 sqrt(gD)): some 1 300 contacts, and chunk
+    // borders that many contacts cross, so a grain near a border receives contributions from
+    // the chunk before it and from its own. Over three rebuilds, 2 and 3 threads (the threaded
+    // pass: records for those grains, direct additions for the others) must give the serial
+    // pass's bits.
+    const auto run = [](int threads) {
+        auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+        SimulationOptions o;
+        o.time_step = 2e-5;
+        o.threads = threads;
+        ChuteSimulation sim(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
+                            setup.materials, o, VerletList());
+        sim.run(400);
+        return sim;
+    };
+    const auto a = run(1);
+    REQUIRE(a.neighbours().rebuild_count() >= 3);
+    REQUIRE(a.contact_count() > 1000);
+    for (const int threads : {2, 3}) {
+        INFO(threads << " threads");
+        const auto b = run(threads);
+        CHECK((a.particles().x == b.particles().x));  // (( )): no dump of the arrays
+        CHECK((a.particles().z == b.particles().z));
+        CHECK((a.particles().vx == b.particles().vx));
+        CHECK((a.particles().vy == b.particles().vy));
+        CHECK((a.particles().wy == b.particles().wy));
+        CHECK((a.particles().fz == b.particles().fz));
+        CHECK((a.particles().tx == b.particles().tx));
+        CHECK((a.pairs().history() == b.pairs().history()));
+        CHECK((a.wall_history() == b.wall_history()));
+    }
 }
 
 TEST_CASE("trajectory does not depend on the Verlet skin", "[determinism][neighbours]") {

@@ -259,7 +259,7 @@ public:
                  (c.checks.positions[0].closest.capacity() + c.checks.positions[1].closest.capacity()) * sizeof(double) +
                  sizeof(ChunkScratch);
         b += (chunk_.capacity() + pair_chunk_.capacity()) * sizeof(std::size_t) + chunk_share_.capacity() * sizeof(double);
-        b += touching_.capacity();
+        b += touching_.capacity() + waits_for_records_.capacity();
         for (const auto& c : scratch_) b += c.next_springs.capacity() * sizeof(Vec3);
         if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
         return b;
@@ -688,14 +688,17 @@ private:
             for (std::size_t q = 1; q < C; ++q)
                 pair_chunk_[q] = static_cast<std::size_t>(
                     std::lower_bound(pairs_.first.begin(), pairs_.first.end(), chunk_[q]) - pairs_.first.begin());
+            mark_waiting_particles();
             // records are made for touching pairs only: room for what the touched pairs of the
             // last evaluation would record in the new chunk, + 25 % for contacts that begin
             for (std::size_t q = 0; q < C; ++q) {
                 std::size_t local = 0, remote = 0, rows = 0;
                 for (std::size_t k = pair_chunk_[q], row = n; k < pair_chunk_[q + 1]; ++k) {
                     if (!pairs_.touched[k]) continue;
-                    (pairs_.second[k] < chunk_[q + 1] ? local : remote) += 1;
-                    if (pairs_.first[k] != row) { ++rows; row = pairs_.first[k]; }
+                    const std::size_t i = pairs_.first[k], j = pairs_.second[k];
+                    if (j >= chunk_[q + 1]) ++remote;
+                    else if (waits_for_records_[j]) ++local;
+                    if (i != row && waits_for_records_[i]) { ++rows; row = i; }
                 }
                 auto& s = scratch_[q];
                 // a buffer grown far beyond this (by doubling, or for other chunks) is released
@@ -716,8 +719,24 @@ private:
                     slot.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
 
+    /// waits_for_records_[j] = 1 when some pair of an earlier chunk has `second` j: then j's
+    /// additions must wait for that chunk's records (they come first in pair order), and its own
+    /// chunk records them too. Every other particle receives its additions from its own chunk
+    /// only, in pair order: the threaded pass adds them at once, as the serial pass does.
+    void mark_waiting_particles() {
+        const std::size_t C = chunk_.size() - 1;
+        waits_for_records_.assign(p_.size(), 0);
+        const auto* second = pairs_.second.data();
+        for (std::size_t c = 0; c < C; ++c)
+            for (std::size_t k = pair_chunk_[c]; k < pair_chunk_[c + 1]; ++k)
+                if (second[k] >= chunk_[c + 1]) waits_for_records_[second[k]] = 1;
+        waiting_chunks_ = chunk_;
+        waiting_pairs_ = pair_chunk_;
+    }
+
     /// The pairs of chunk c: mark touching, evaluate them, and either add the forces at once
-    /// (Buffered = false: one chunk, serial) or record them for the second pass.
+    /// (Buffered = false: one chunk, serial; or a particle no earlier chunk reaches) or record
+    /// them for the second pass.
     template <unsigned Periodic, bool Buffered>
     void pair_rows(const PairView& v, std::size_t c) noexcept {
         ChunkScratch& s = scratch_[c];
@@ -754,13 +773,14 @@ private:
         std::size_t read = s.spring_read, written = s.spring_written;
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
+        const std::uint8_t* waits = waits_for_records_.data();
         double excess = -std::numeric_limits<double>::infinity();
         constexpr std::size_t none = std::numeric_limits<std::size_t>::max();
         std::size_t row = none;
         Vec3 row_f{}, row_t{};
         auto flush = [&] {
             if (row == none) return;
-            if constexpr (Buffered) {
+            if (Buffered && waits[row] != 0) {
                 s.rows.push_back({static_cast<std::uint32_t>(row), row_f, row_t});
             } else {
                 const double ri = v.radius[row];
@@ -777,7 +797,7 @@ private:
             }
             const double rj = v.radius[j];
             const Vec3 tj{rj * nxf.x, rj * nxf.y, rj * nxf.z};
-            if constexpr (Buffered) {
+            if (Buffered && (j >= e || waits[j] != 0)) {
                 (j < e ? s.local : s.remote).push_back({static_cast<std::uint32_t>(j), f, tj});
             } else {
                 fx[j] -= f.x; fy[j] -= f.y; fz[j] -= f.z;
@@ -992,6 +1012,9 @@ private:
             finish_force_pass();
             return 0;
         } else {
+            // the chunks may have been reset without a rebuild (begin_step_pass)
+            if (waiting_chunks_ != chunk_ || waiting_pairs_ != pair_chunk_ || waits_for_records_.size() != p_.size())
+                mark_waiting_particles();
             TeamBarrier barrier;  // shared by the team
             std::size_t continued = 0;  // steps after the first done in the region (thread 0 counts)
             if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads))
@@ -1392,6 +1415,8 @@ private:
     std::vector<std::vector<Vec3>> wall_spring_;               ///< per wall, parallel to the candidates
     bool wall_lists_current_ = false;
     std::vector<std::uint8_t> touching_;  ///< scratch of the pair pass: pair k overlaps now
+    std::vector<std::uint8_t> waits_for_records_;  ///< per particle (threaded pass; mark_waiting_particles)
+    std::vector<std::size_t> waiting_chunks_, waiting_pairs_;  ///< the chunks waits_for_records_ was marked for
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
     std::vector<double> chunk_share_;  ///< each chunk's share of the model cost (from its thread's speed)
