@@ -14,41 +14,10 @@
 
 #include <granular/bench_state.hpp>
 
+#include "chute_cell.hpp"
+
 using namespace granular;
 
-namespace {
-ParticleData resize_cell(const ParticleData& p, double L, double factor) {
-    ParticleData out;
-    const double newL = L * factor;
-    if (factor == 1.0) return p;
-    if (factor < 1.0) {
-        for (std::size_t i = 0; i < p.size(); ++i) {
-            if (p.x[i] >= newL) continue;
-            // drop grains that would overlap a grain across the new periodic seam
-            bool clash = false;
-            for (std::size_t j = 0; j < p.size() && !clash; ++j) {
-                if (p.x[j] >= newL || j == i) continue;
-                double dx = p.x[i] - p.x[j];
-                if (std::abs(dx) < newL / 2) continue;  // same image as before: no change
-                dx -= newL * std::round(dx / newL);
-                const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
-                clash = dx * dx + dy * dy + dz * dz < rs * rs && i > j;
-            }
-            if (!clash) out.add(p.id[i], p.radius[i], p.mass[i], p.position(i), p.velocity(i), p.angular_velocity(i), p.species[i]);
-        }
-    } else {
-        const auto copies = static_cast<std::size_t>(std::llround(factor));
-        std::int64_t id = 1;
-        for (std::size_t c = 0; c < copies; ++c)
-            for (std::size_t i = 0; i < p.size(); ++i) {
-                Vec3 x = p.position(i);
-                x.x += static_cast<double>(c) * L;
-                out.add(id++, p.radius[i], p.mass[i], x, p.velocity(i), p.angular_velocity(i), p.species[i]);
-            }
-    }
-    return out;
-}
-} // namespace
 
 int main(int argc, char** argv) {
     CLI::App app{"granular: cost per particle-step and memory per particle against N"};
@@ -75,7 +44,7 @@ int main(int argc, char** argv) {
         fmt::print("{:>9} {:>7} {:>6} {:>14} {:>10} {:>10}\n", "N", "L", "steps", "p-steps/s", "ns/p-step", "B/part");
         for (double factor : {0.125, 0.25, 0.5, 1.0, 4.0, 16.0, 32.0, 64.0, 128.0}) {
             if (factor * static_cast<double>(setup.state.particles.size()) > max_n) break;
-            ParticleData p = resize_cell(setup.state.particles, setup.length, factor);
+            ParticleData p = bench::resize_cell(setup.state.particles, setup.length, factor);
             const double L = setup.length * factor;
             const std::size_t n = p.size();
             VerletList neighbours(default_verlet_skin);

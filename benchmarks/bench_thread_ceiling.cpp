@@ -1,0 +1,113 @@
+// What two threads can gain on this machine (issue 5's two-thread target), measured on the
+// shared flowing state in one process, in alternating blocks of steps so that every setting
+// sees the same spells of a noisy host:
+//   alone       one 1-thread simulator;
+//   two at once two independent 1-thread simulators of the same state, one per std::thread:
+//               no shared data, no synchronisation, so 2 * alone / two-at-once is what the
+//               machine's cores, caches and memory allow for this work (the ceiling);
+//   half cells  the same with the cell cut to half its length (each simulator then holds
+//               about as many grains as one thread's chunk of the 2-thread run);
+//   2 threads   one 2-thread simulator: alone / 2-threads is its speed-up.
+//   bench_thread_ceiling [--state FILE] [--rounds R] [--block-steps B]
+// The last line is "two-thread speed-up: <x>; ceiling: <y>".
+#include <algorithm>
+#include <chrono>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <granular/bench_state.hpp>
+
+#include "chute_cell.hpp"
+
+using namespace granular;
+
+namespace {
+
+ChuteSimulation make_simulation(ParticleData p, const StateSetup& setup, double length, int threads) {
+    SimulationOptions o{2e-5};
+    o.threads = threads;
+    return ChuteSimulation(std::move(p), ChuteBoundary(length, setup.width, setup.angle), setup.materials, o,
+                           VerletList(default_verlet_skin));
+}
+
+template <class F>
+double seconds(F&& f) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Run a and b for `steps` steps at the same time, b on a thread of its own.
+double at_once(ChuteSimulation& a, ChuteSimulation& b, std::size_t steps) {
+    return seconds([&] {
+        std::thread other([&] { b.run(steps); });
+        a.run(steps);
+        other.join();
+    });
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"granular: two-thread speed-up against what two independent runs at once reach"};
+    std::string state = std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt";
+    std::size_t rounds = 10, block = 500;
+    app.add_option("--state", state, "flowing state file")->check(CLI::ExistingFile);
+    app.add_option("--rounds", rounds, "rounds of blocks (each setting once per round)")->check(CLI::PositiveNumber);
+    app.add_option("--block-steps", block, "time steps per block")->check(CLI::PositiveNumber);
+    CLI11_PARSE(app, argc, argv);
+    try {
+        const StateSetup setup = setup_from_state_file(state);
+        const ParticleData& full = setup.state.particles;
+        const ParticleData half = bench::resize_cell(full, setup.length, 0.5);
+        const double half_length = 0.5 * setup.length;
+        auto alone = make_simulation(full, setup, setup.length, 1);
+        auto first = make_simulation(full, setup, setup.length, 1), second = make_simulation(full, setup, setup.length, 1);
+        auto half_alone = make_simulation(half, setup, half_length, 1);
+        auto half_first = make_simulation(half, setup, half_length, 1), half_second = make_simulation(half, setup, half_length, 1);
+        auto threaded = make_simulation(full, setup, setup.length, 2);
+        // per round: the three ratios (the host's spells change between rounds, less within one)
+        std::vector<double> ceiling, half_ceiling, speedup;
+        double t_alone = 0.0, t_two = 0.0, t_half = 0.0, t_half_two = 0.0, t_threaded = 0.0;
+        for (std::size_t r = 0; r < rounds; ++r) {
+            const double a = seconds([&] { alone.run(block); });
+            const double two = at_once(first, second, block);
+            const double h = seconds([&] { half_alone.run(block); });
+            const double half_two = at_once(half_first, half_second, block);
+            const double t = seconds([&] { threaded.run(block); });
+            ceiling.push_back(2.0 * a / two);
+            half_ceiling.push_back(2.0 * h / half_two);
+            speedup.push_back(a / t);
+            t_alone += a;
+            t_two += two;
+            t_half += h;
+            t_half_two += half_two;
+            t_threaded += t;
+        }
+        const double steps = static_cast<double>(rounds * block);
+        auto us = [&](double t) { return 1e6 * t / steps; };
+        auto spread = [](std::vector<double> x) {
+            std::sort(x.begin(), x.end());
+            return fmt::format("per round {:.3f}-{:.3f}, median {:.3f}", x.front(), x.back(), x[x.size() / 2]);
+        };
+        fmt::print("state: {} ({} grains; half cell {} grains); {} rounds of {} steps\n", state, full.size(), half.size(),
+                   rounds, block);
+        fmt::print("1 thread alone:               {:8.2f} us per step\n", us(t_alone));
+        fmt::print("two 1-thread runs at once:    {:8.2f} us per step each: {:.3f}x the work of one ({})\n", us(t_two),
+                   2.0 * t_alone / t_two, spread(ceiling));
+        fmt::print("half cell, 1 thread alone:    {:8.2f} us per step\n", us(t_half));
+        fmt::print("two half-cell runs at once:   {:8.2f} us per step each: {:.3f}x the work of one ({})\n",
+                   us(t_half_two), 2.0 * t_half / t_half_two, spread(half_ceiling));
+        fmt::print("2 threads:                    {:8.2f} us per step: {:.3f}x one thread ({})\n", us(t_threaded),
+                   t_alone / t_threaded, spread(speedup));
+        fmt::print("two-thread speed-up: {:.3f}; ceiling: {:.3f}\n", t_alone / t_threaded, 2.0 * t_alone / t_two);
+    } catch (const std::exception& e) {
+        fmt::print(stderr, "error: {}\n", e.what());
+        return 1;
+    }
+    return 0;
+}
