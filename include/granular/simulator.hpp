@@ -13,6 +13,7 @@
 // fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -21,6 +22,7 @@
 #include <cstring>
 #include <limits>
 #include <string>
+#include <thread>
 #include <tuple>
 #include <type_traits>
 #include <utility>
@@ -730,8 +732,44 @@ private:
         for (std::size_t c = 0; c < C; ++c)
             for (std::size_t k = pair_chunk_[c]; k < pair_chunk_[c + 1]; ++k)
                 if (second[k] >= chunk_[c + 1]) waits_for_records_[second[k]] = 1;
+        // settled_from_[c]: chunk c's grains from here on wait for no record. The grains that
+        // wait are those near the chunk's start, and, when a periodic axis is the slowest of
+        // the sort, those across its seam, near the end of the last chunk; the post-pair pass
+        // overlaps the next chunk's records with a thread's own kicks only when every chunk's
+        // waiting grains lie in its first half (overlap_records_)
+        settled_from_.assign(C, 0);
+        overlap_records_ = true;
+        for (std::size_t c = 0; c < C; ++c) {
+            std::size_t from = chunk_[c];
+            for (std::size_t i = chunk_[c]; i < chunk_[c + 1]; ++i)
+                if (waits_for_records_[i]) from = i + 1;
+            settled_from_[c] = from;
+            overlap_records_ = overlap_records_ && 2 * (from - chunk_[c]) <= chunk_[c + 1] - chunk_[c];
+        }
+        if (records_in_.size() != C) records_in_.resize(C);
         waiting_chunks_ = chunk_;
         waiting_pairs_ = pair_chunk_;
+    }
+    /// Set by the thread that added chunk c's records (the thread of chunk c - 1), to the step's
+    /// token; copies start from 0 (no token), which is all a resize outside the passes needs.
+    struct alignas(64) RecordsIn {
+        std::atomic<std::uint64_t> token{0};
+        RecordsIn() = default;
+        RecordsIn(const RecordsIn&) noexcept {}
+        RecordsIn& operator=(const RecordsIn&) noexcept { return *this; }
+        ~RecordsIn() = default;
+    };
+    /// Wait until chunk c's records are in for the step of `token`: spin, then yield.
+    void wait_for_records(std::size_t c, std::uint64_t token) const noexcept {
+        for (int k = 0; records_in_[c].token.load(std::memory_order_acquire) != token; ++k) {
+            if (k < TeamBarrier::spin_limit) {
+#if defined(__x86_64__) || defined(__i386__)
+                __builtin_ia32_pause();
+#endif
+            } else {
+                std::this_thread::yield();
+            }
+        }
     }
 
     /// The pairs of chunk c: mark touching, evaluate them, and either add the forces at once
@@ -1016,6 +1054,7 @@ private:
             if (waiting_chunks_ != chunk_ || waiting_pairs_ != pair_chunk_ || waits_for_records_.size() != p_.size())
                 mark_waiting_particles();
             TeamBarrier barrier;  // shared by the team
+            const std::uint64_t first_token = records_token_ + 1;  // one token per step of the region
             std::size_t continued = 0;  // steps after the first done in the region (thread 0 counts)
             if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads))
                 profile_.thread_busy.resize(static_cast<std::size_t>(options_.threads), 0.0);
@@ -1038,7 +1077,49 @@ private:
                     barrier.arrive_and_wait(nt);
                     const double t2 = wall_clock();
                     double records = 0.0, walls = 0.0, end = 0.0;
-                    for (std::size_t c = tid; c < C; c += nt) {
+                    const std::uint64_t token = first_token + s;
+                    const bool overlap = nt == C && overlap_records_;
+                    if (overlap) {
+                        // One chunk per thread. This thread adds the next chunk's records (the
+                        // grains reached from earlier chunks; its own chunk has none to wait
+                        // for when it is chunk 0, and the thread before adds them otherwise),
+                        // meanwhile the next thread kicks its settled grains. Each grain still
+                        // gets its pair forces, walls and kick in the same order.
+                        const std::size_t c = tid;
+                        const double a = wall_clock();
+                        if (c + 1 < C) {
+                            add_pair_records(c + 1);
+                            records_in_[c + 1].token.store(token, std::memory_order_release);
+                        }
+                        const double b = wall_clock();
+                        ChunkScratch& sc = scratch_[c];
+                        std::size_t contacts = 0;
+                        double excess = -std::numeric_limits<double>::infinity();
+                        // the settled grains first, the others once the records are in
+                        const std::size_t lo = chunk_[c], mid = settled_from_[c], hi = chunk_[c + 1];
+                        auto walls_and_end = [&](std::size_t from, std::size_t to, double& t_walls, double& t_end) {
+                            const double w0 = wall_clock();
+                            wall_forces(from, to, contacts, excess);
+                            const double w1 = wall_clock();
+                            if (end_step)
+                                for (std::size_t q = from; q < to; q += block_size)
+                                    end_block(q, std::min(to, q + block_size), step_check, sc.checks);
+                            t_walls += w1 - w0;
+                            t_end += wall_clock() - w1;
+                        };
+                        if (end_step && step_check) start_end_sums(sc.checks);
+                        walls_and_end(mid, hi, walls, end);
+                        const double e = wall_clock();
+                        if (mid > lo) wait_for_records(c, token);
+                        const double f = wall_clock();
+                        walls_and_end(lo, mid, walls, end);
+                        const double h = wall_clock();
+                        sc.wall_contacts = contacts;
+                        sc.wall_excess = excess;
+                        sc.busy += (h - a) - (f - e);
+                        records += (b - a) + (f - e);
+                    }
+                    for (std::size_t c = tid; !overlap && c < C; c += nt) {
                         const double a = wall_clock();
                         add_pair_records(c);
                         const double b = wall_clock();
@@ -1101,6 +1182,7 @@ private:
                     step_begin_next = s + 1 < more;
                 }
             }
+            records_token_ += continued + 1;
             finish_force_pass();
             return continued;
         }
@@ -1417,6 +1499,10 @@ private:
     std::vector<std::uint8_t> touching_;  ///< scratch of the pair pass: pair k overlaps now
     std::vector<std::uint8_t> waits_for_records_;  ///< per particle (threaded pass; mark_waiting_particles)
     std::vector<std::size_t> waiting_chunks_, waiting_pairs_;  ///< the chunks waits_for_records_ was marked for
+    std::vector<std::size_t> settled_from_;  ///< per chunk: its grains from here on wait for no record
+    bool overlap_records_ = false;           ///< every chunk's waiting grains lie in its first half
+    std::vector<RecordsIn> records_in_;      ///< per chunk: its records are in (threaded pass)
+    std::uint64_t records_token_ = 0;        ///< tokens used by the threaded passes so far
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
     std::vector<double> chunk_share_;  ///< each chunk's share of the model cost (from its thread's speed)
