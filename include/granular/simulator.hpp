@@ -13,7 +13,6 @@
 // fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -22,7 +21,6 @@
 #include <cstring>
 #include <limits>
 #include <string>
-#include <thread>
 #include <tuple>
 #include <type_traits>
 #include <utility>
@@ -415,6 +413,7 @@ private:
             if (chunk_.size() != T + 1 || chunk_.back() != n) {
                 chunk_.resize(T + 1);
                 for (std::size_t c = 0; c <= T; ++c) chunk_[c] = n * c / T;
+                waits_marked_ = false;
                 chunk_times_valid_ = false;  // no model cost for these chunks: nothing to rebalance from
             }
             moved_.assign(T, 0);
@@ -655,6 +654,7 @@ private:
         const std::vector<std::size_t> old_chunk = chunk_;
         chunk_.assign(C + 1, 0);
         pair_chunk_.assign(C + 1, 0);
+        waits_marked_ = false;  // marked below for C > 1
         chunk_[C] = n;
         pair_chunk_[C] = np;
         scratch_.resize(C);
@@ -747,29 +747,7 @@ private:
             overlap_records_ = overlap_records_ && 2 * (from - chunk_[c]) <= chunk_[c + 1] - chunk_[c];
         }
         if (records_in_.size() != C) records_in_.resize(C);
-        waiting_chunks_ = chunk_;
-        waiting_pairs_ = pair_chunk_;
-    }
-    /// Set by the thread that added chunk c's records (the thread of chunk c - 1), to the step's
-    /// token; copies start from 0 (no token), which is all a resize outside the passes needs.
-    struct alignas(64) RecordsIn {
-        std::atomic<std::uint64_t> token{0};
-        RecordsIn() = default;
-        RecordsIn(const RecordsIn&) noexcept {}
-        RecordsIn& operator=(const RecordsIn&) noexcept { return *this; }
-        ~RecordsIn() = default;
-    };
-    /// Wait until chunk c's records are in for the step of `token`: spin, then yield.
-    void wait_for_records(std::size_t c, std::uint64_t token) const noexcept {
-        for (int k = 0; records_in_[c].token.load(std::memory_order_acquire) != token; ++k) {
-            if (k < TeamBarrier::spin_limit) {
-#if defined(__x86_64__) || defined(__i386__)
-                __builtin_ia32_pause();
-#endif
-            } else {
-                std::this_thread::yield();
-            }
-        }
+        waits_marked_ = true;
     }
 
     /// The pairs of chunk c: mark touching, evaluate them, and either add the forces at once
@@ -1051,8 +1029,7 @@ private:
             return 0;
         } else {
             // the chunks may have been reset without a rebuild (begin_step_pass)
-            if (waiting_chunks_ != chunk_ || waiting_pairs_ != pair_chunk_ || waits_for_records_.size() != p_.size())
-                mark_waiting_particles();
+            if (!waits_marked_) mark_waiting_particles();
             TeamBarrier barrier;  // shared by the team
             const std::uint64_t first_token = records_token_ + 1;  // one token per step of the region
             std::size_t continued = 0;  // steps after the first done in the region (thread 0 counts)
@@ -1089,7 +1066,7 @@ private:
                         const double a = wall_clock();
                         if (c + 1 < C) {
                             add_pair_records(c + 1);
-                            records_in_[c + 1].token.store(token, std::memory_order_release);
+                            records_in_[c + 1].publish(token);
                         }
                         const double b = wall_clock();
                         ChunkScratch& sc = scratch_[c];
@@ -1110,7 +1087,7 @@ private:
                         if (end_step && step_check) start_end_sums(sc.checks);
                         walls_and_end(mid, hi, walls, end);
                         const double e = wall_clock();
-                        if (mid > lo) wait_for_records(c, token);
+                        if (mid > lo) records_in_[c].wait_for(token);
                         const double f = wall_clock();
                         walls_and_end(lo, mid, walls, end);
                         const double h = wall_clock();
@@ -1498,10 +1475,10 @@ private:
     bool wall_lists_current_ = false;
     std::vector<std::uint8_t> touching_;  ///< scratch of the pair pass: pair k overlaps now
     std::vector<std::uint8_t> waits_for_records_;  ///< per particle (threaded pass; mark_waiting_particles)
-    std::vector<std::size_t> waiting_chunks_, waiting_pairs_;  ///< the chunks waits_for_records_ was marked for
+    bool waits_marked_ = false;  ///< waits_for_records_ belongs to the current chunks and pair list
     std::vector<std::size_t> settled_from_;  ///< per chunk: its grains from here on wait for no record
     bool overlap_records_ = false;           ///< every chunk's waiting grains lie in its first half
-    std::vector<RecordsIn> records_in_;      ///< per chunk: its records are in (threaded pass)
+    std::vector<StepFlag> records_in_;       ///< per chunk: its records are in (threaded pass)
     std::uint64_t records_token_ = 0;        ///< tokens used by the threaded passes so far
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks

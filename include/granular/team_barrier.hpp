@@ -6,8 +6,19 @@
 // Linux), so a thread that waits long, or shares its core, does not burn the core.
 #include <atomic>
 #include <cstddef>
+#include <cstdint>
+#include <thread>
 
 namespace granular {
+
+/// Pause hint for spin-waits (lets the sibling hyperthread and the memory system breathe).
+inline void spin_pause() noexcept {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    asm volatile("yield");
+#endif
+}
 
 class TeamBarrier {
 public:
@@ -28,22 +39,38 @@ public:
         }
         for (int k = 0; k < spin_limit; ++k) {
             if (generation_.load(std::memory_order_acquire) != generation) return;
-            pause();
+            spin_pause();
         }
         while (generation_.load(std::memory_order_acquire) == generation) generation_.wait(generation, std::memory_order_acquire);
     }
 
 private:
-    static void pause() noexcept {
-#if defined(__x86_64__) || defined(__i386__)
-        __builtin_ia32_pause();
-#elif defined(__aarch64__)
-        asm volatile("yield");
-#endif
-    }
     // on lines of their own: the arrivals do not disturb the spinning readers of the generation
     alignas(64) std::atomic<std::size_t> arrived_{0};
     alignas(64) std::atomic<unsigned> generation_{0};
+};
+
+/// A one-way signal from one thread to another, once per step: publish(token) by the producer
+/// after its writes, wait_for(token) by the consumer before its reads (release/acquire). Tokens
+/// must grow from step to step. It spins like TeamBarrier, then yields. A copy is a fresh flag
+/// (no token), so flags can live in a vector resized between parallel regions.
+class StepFlag {
+public:
+    StepFlag() = default;
+    StepFlag(const StepFlag&) noexcept {}
+    StepFlag& operator=(const StepFlag&) noexcept { return *this; }
+    ~StepFlag() = default;
+
+    void publish(std::uint64_t token) noexcept { token_.store(token, std::memory_order_release); }
+    void wait_for(std::uint64_t token) const noexcept {
+        for (int k = 0; token_.load(std::memory_order_acquire) != token; ++k) {
+            if (k < TeamBarrier::spin_limit) spin_pause();
+            else std::this_thread::yield();
+        }
+    }
+
+private:
+    alignas(64) std::atomic<std::uint64_t> token_{0};
 };
 
 } // namespace granular
