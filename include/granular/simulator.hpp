@@ -919,6 +919,47 @@ private:
         }
     }
 
+    /// The post-pair phase of chunk c when each thread owns one chunk and overlap_records_:
+    /// this thread adds the next chunk's records (the grains reached from earlier chunks; chunk 0
+    /// has none, and the thread before adds them for the others) and publishes `token`;
+    /// meanwhile the next thread adds the walls and kicks its settled grains, then waits for its
+    /// token and does the recorded ones. Each grain still gets its pair forces, walls and kick
+    /// in the same order. The phase's times go to records (waiting included), walls and end.
+    void post_pair_overlapped(std::size_t c, std::uint64_t token, bool end_step, bool check, double& records,
+                              double& walls, double& end) noexcept {
+        const double a = wall_clock();
+        if (c + 1 < chunk_.size() - 1) {
+            add_pair_records(c + 1);
+            records_in_[c + 1].publish(token);
+        }
+        const double b = wall_clock();
+        ChunkScratch& sc = scratch_[c];
+        std::size_t contacts = 0;
+        double excess = -std::numeric_limits<double>::infinity();
+        auto walls_and_end = [&](std::size_t from, std::size_t to) {
+            const double w0 = wall_clock();
+            wall_forces(from, to, contacts, excess);
+            const double w1 = wall_clock();
+            if (end_step)
+                for (std::size_t q = from; q < to; q += block_size)
+                    end_block(q, std::min(to, q + block_size), check, sc.checks);
+            walls += w1 - w0;
+            end += wall_clock() - w1;
+        };
+        const std::size_t lo = chunk_[c], mid = settled_from_[c], hi = chunk_[c + 1];
+        if (end_step && check) start_end_sums(sc.checks);
+        walls_and_end(mid, hi);  // the settled grains first
+        const double e = wall_clock();
+        if (mid > lo) records_in_[c].wait_for(token);
+        const double f = wall_clock();
+        walls_and_end(lo, mid);  // the recorded ones once their records are in
+        const double h = wall_clock();
+        sc.wall_contacts = contacts;
+        sc.wall_excess = excess;
+        sc.busy += (h - a) - (f - e);
+        records += (b - a) + (f - e);
+    }
+
     /// integrator.end_step and the check sums for chunk c, cache-blocked.
     void finish_chunk(std::size_t c, bool check) noexcept {
         const std::size_t b = chunk_[c], e = chunk_[c + 1];
@@ -1056,46 +1097,7 @@ private:
                     double records = 0.0, walls = 0.0, end = 0.0;
                     const std::uint64_t token = first_token + s;
                     const bool overlap = nt == C && overlap_records_;
-                    if (overlap) {
-                        // One chunk per thread. This thread adds the next chunk's records (the
-                        // grains reached from earlier chunks; its own chunk has none to wait
-                        // for when it is chunk 0, and the thread before adds them otherwise),
-                        // meanwhile the next thread kicks its settled grains. Each grain still
-                        // gets its pair forces, walls and kick in the same order.
-                        const std::size_t c = tid;
-                        const double a = wall_clock();
-                        if (c + 1 < C) {
-                            add_pair_records(c + 1);
-                            records_in_[c + 1].publish(token);
-                        }
-                        const double b = wall_clock();
-                        ChunkScratch& sc = scratch_[c];
-                        std::size_t contacts = 0;
-                        double excess = -std::numeric_limits<double>::infinity();
-                        // the settled grains first, the others once the records are in
-                        const std::size_t lo = chunk_[c], mid = settled_from_[c], hi = chunk_[c + 1];
-                        auto walls_and_end = [&](std::size_t from, std::size_t to, double& t_walls, double& t_end) {
-                            const double w0 = wall_clock();
-                            wall_forces(from, to, contacts, excess);
-                            const double w1 = wall_clock();
-                            if (end_step)
-                                for (std::size_t q = from; q < to; q += block_size)
-                                    end_block(q, std::min(to, q + block_size), step_check, sc.checks);
-                            t_walls += w1 - w0;
-                            t_end += wall_clock() - w1;
-                        };
-                        if (end_step && step_check) start_end_sums(sc.checks);
-                        walls_and_end(mid, hi, walls, end);
-                        const double e = wall_clock();
-                        if (mid > lo) records_in_[c].wait_for(token);
-                        const double f = wall_clock();
-                        walls_and_end(lo, mid, walls, end);
-                        const double h = wall_clock();
-                        sc.wall_contacts = contacts;
-                        sc.wall_excess = excess;
-                        sc.busy += (h - a) - (f - e);
-                        records += (b - a) + (f - e);
-                    }
+                    if (overlap) post_pair_overlapped(tid, token, end_step, step_check, records, walls, end);
                     for (std::size_t c = tid; !overlap && c < C; c += nt) {
                         const double a = wall_clock();
                         add_pair_records(c);
