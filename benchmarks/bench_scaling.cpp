@@ -1,7 +1,9 @@
 // Cost per particle-step and memory per particle against N (issue 5): the shared flowing state
 // (L = 20, W = 40, H = 6) is cut to a shorter periodic cell (removing grains that would
 // overlap across the new seam) or replicated along x, keeping W and the hold-up, so the
-// flow is the same at every N. Writes CSV (and prints it); scripts/plot_scaling.py draws it.
+// flow is the same at every N. Beside each size's cost it measures the memory floor: one
+// streaming sweep over the bytes a step must move (memory_floor.hpp), on as many threads.
+// Writes CSV (and prints it); scripts/plot_scaling.py draws it.
 //   bench_scaling [--state FILE] [--csv FILE] [--max-n N] [--work PARTICLE_STEPS] [--threads T]
 #include <chrono>
 #include <cmath>
@@ -15,6 +17,7 @@
 #include <granular/bench_state.hpp>
 
 #include "chute_cell.hpp"
+#include "memory_floor.hpp"
 
 using namespace granular;
 
@@ -40,8 +43,9 @@ int main(int argc, char** argv) {
                   granular::default_verlet_skin, threads, threads == 1 ? "" : "s",
                   release ? ", rebuild buffers released" : "");
         out.print("particles,length,steps,seconds,particle_steps_per_s,ns_per_particle_step,bytes_per_particle,"
-                  "contacts_per_particle,rebuilds\n");
-        fmt::print("{:>9} {:>7} {:>6} {:>14} {:>10} {:>10}\n", "N", "L", "steps", "p-steps/s", "ns/p-step", "B/part");
+                  "contacts_per_particle,rebuilds,floor_ns_per_particle_sweep,floor_bytes_per_particle_sweep,floor_GB_per_s\n");
+        fmt::print("{:>9} {:>7} {:>6} {:>14} {:>10} {:>10} {:>12} {:>8}\n", "N", "L", "steps", "p-steps/s", "ns/p-step",
+                   "B/part", "floor ns/p", "floor GB/s");
         for (double factor : {0.125, 0.25, 0.5, 1.0, 4.0, 16.0, 32.0, 64.0, 128.0}) {
             if (factor * static_cast<double>(setup.state.particles.size()) > max_n) break;
             ParticleData p = bench::resize_cell(setup.state.particles, setup.length, factor);
@@ -61,10 +65,13 @@ int main(int argc, char** argv) {
             const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             const double rate = static_cast<double>(n) * static_cast<double>(steps) / s;
             const double bytes = static_cast<double>(sim.memory_bytes()) / static_cast<double>(n);
-            out.print("{},{},{},{:.4f},{:.5g},{:.4g},{:.1f},{:.4f},{}\n", n, L, steps, s, rate, 1e9 / rate, bytes,
-                      static_cast<double>(sim.contact_count()) / static_cast<double>(n),
-                      sim.neighbours().rebuild_count() - r0);
-            fmt::print("{:>9} {:>7g} {:>6} {:>14.4g} {:>10.3g} {:>10.1f}\n", n, L, steps, rate, 1e9 / rate, bytes);
+            const bench::MemoryFloor floor = bench::measure_memory_floor(n, sim.pairs().size(), threads);
+            out.print("{},{},{},{:.4f},{:.5g},{:.4g},{:.1f},{:.4f},{},{:.4g},{:.1f},{:.4g}\n", n, L, steps, s, rate,
+                      1e9 / rate, bytes, static_cast<double>(sim.contact_count()) / static_cast<double>(n),
+                      sim.neighbours().rebuild_count() - r0, floor.ns_per_particle, floor.bytes_per_particle,
+                      floor.gigabytes_per_second());
+            fmt::print("{:>9} {:>7g} {:>6} {:>14.4g} {:>10.3g} {:>10.1f} {:>12.3g} {:>8.3g}\n", n, L, steps, rate,
+                       1e9 / rate, bytes, floor.ns_per_particle, floor.gigabytes_per_second());
         }
     } catch (const std::exception& e) {
         fmt::print(stderr, "error: {}\n", e.what());

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Plot bench_scaling's CSV: ns per particle-step and bytes per particle against N.
    /usr/bin/python3 scripts/plot_scaling.py scaling.csv [more.csv ...] [--labels A B ...] -o scaling.png
-   Several CSVs are drawn as several curves (the first one sets the +-20 % band)."""
+   Several CSVs are drawn as several curves (the first one sets the +-20 % band). Where the CSV
+   has bench_scaling's memory-floor column, the floor (one streaming sweep over the bytes a
+   step must move, on the same threads) is drawn dashed in the curve's colour."""
 import argparse
 import matplotlib
 matplotlib.use("Agg")
@@ -27,6 +29,9 @@ for n, (path, label) in enumerate(zip(a.csv, labels)):
     lines = [l for l in open(path) if not l.startswith("#")]
     d = np.genfromtxt(lines, delimiter=",", names=True)
     ax[0].semilogx(d["particles"], d["ns_per_particle_step"], "o-", color=f"C{n}", label=label)
+    if "floor_ns_per_particle_sweep" in d.dtype.names:
+        ax[0].semilogx(d["particles"], d["floor_ns_per_particle_sweep"], "--", color=f"C{n}", lw=1,
+                       label="memory floor: one sweep" + (f" ({label})" if label else ""))
     if n == 0:
         ref = np.median(d["ns_per_particle_step"])
         ax[0].axhspan(ref / 1.2, ref * 1.2, color="0.9", label="median $\\pm$ 20 %" + (f" ({label})" if label else ""))
