@@ -227,6 +227,102 @@ TEST_CASE("Verlet rebuild test is conservative with single-precision reference p
     }
 }
 
+TEST_CASE("the one-step-ahead rebuild bound never misses a rebuild that the next test makes", "[neighbour]") {
+    // may_move_beyond_half_skin(max2, drift, U_then) must say yes whenever some particle,
+    // displaced by at most sqrt(max2) from its reference (frame shift U_then removed), moves by
+    // at most `drift` more and the next rebuild test (with the frame shift of then) fires. Random
+    // displacements and steps along a periodic x (with the frame shift following a uniform
+    // drift, wrapped past L/2) and across it; and it must not say yes far inside skin/2.
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const auto p = random_particles(300, chute, 11, 8.0);
+    const double skin = 0.2;
+    random_engine rng(3);
+    std::size_t fired = 0, said_no = 0;
+    for (int trial = 0; trial < 400; ++trial) {
+        VerletList vl(skin);
+        PairList list;
+        REQUIRE(vl.update(p, chute, list));
+        // a uniform drift of the flow, learned by the frame estimate over a few updates
+        const double flow = uniform(rng, 0.0, 0.02);
+        auto q = p;
+        auto shift_all = [&](double by) {
+            for (std::size_t i = 0; i < q.size(); ++i) q.x[i] = q.x[i] + by - 12.0 * std::floor((q.x[i] + by) / 12.0);
+        };
+        const int updates = static_cast<int>(uniform(rng, 1.0, 400.0));
+        for (int t = 0; t < updates; ++t) {
+            shift_all(flow);
+            if (vl.moved_beyond_half_skin(q, chute, 0, q.size())) break;
+            vl.keep(q, chute);
+        }
+        if (vl.moved_beyond_half_skin(q, chute, 0, q.size())) continue;  // the flow alone outran the estimate
+        // random extra displacements within the allowed half skin
+        for (std::size_t i = 0; i < q.size(); i += 7) {
+            q.y[i] += uniform(rng, -0.5, 0.5) * 0.1 * skin;
+            q.z[i] += uniform(rng, -0.5, 0.5) * 0.1 * skin;
+        }
+        if (vl.moved_beyond_half_skin(q, chute, 0, q.size())) continue;
+        const double max2 = vl.max_displacement2(q, chute, 0, q.size());
+        const auto shift_then = vl.frame_shift();
+        // one more step: the flow, plus a random move of up to `drift` for some particles
+        const double drift = uniform(rng, 0.0, 0.6 * skin);
+        auto r = q;
+        double moved2 = 0.0;  // the largest squared move of a particle in this step
+        for (std::size_t i = 0; i < r.size(); ++i) {
+            Vec3 m{flow, 0.0, 0.0};
+            if (i % 5 == 0) {
+                const Vec3 dir{uniform(rng, -1.0, 1.0), uniform(rng, -1.0, 1.0), uniform(rng, -1.0, 1.0)};
+                const double len = std::sqrt(dot(dir, dir));
+                if (len > 0.0) m = m + (uniform(rng, 0.0, drift) / len) * dir;
+            }
+            moved2 = std::max(moved2, dot(m, m));
+            const double x = r.x[i] + m.x;
+            r.x[i] = x - 12.0 * std::floor(x / 12.0);
+            r.y[i] += m.y;
+            r.z[i] += m.z;
+        }
+        vl.keep(q, chute);  // the frame estimate moves on before the next test, as in the simulator
+        const bool next_test_fires = vl.moved_beyond_half_skin(r, chute, 0, r.size());
+        const bool may = vl.may_move_beyond_half_skin(max2, std::sqrt(moved2), shift_then, chute);
+        if (next_test_fires) {
+            ++fired;
+            CHECK(may);
+        }
+        if (!may) ++said_no;
+        // far inside: the bound is not trivially "always yes"
+        const double inside = 0.5 * skin - std::sqrt(max2) - 0.01 * skin;
+        if (inside > 0.0) CHECK_FALSE(vl.may_move_beyond_half_skin(max2, 0.5 * inside, vl.frame_shift(), chute));
+    }
+    CHECK(fired > 20);    // the cases that matter occurred
+    CHECK(said_no > 20);  // and the bound let many steps go on
+
+    // The frame shift alone: after a uniform flow the estimate goes on moving when the grains
+    // stop, so a grain that does not move at all can pass skin/2 in the frame: the bound must
+    // count the shift's change even with no drift.
+    VerletList vl(skin);
+    PairList list;
+    REQUIRE(vl.update(p, chute, list));
+    auto q = p;
+    for (int t = 0; t < 6; ++t) {
+        for (std::size_t i = 0; i < q.size(); ++i) q.x[i] = q.x[i] + 0.02 - 12.0 * std::floor((q.x[i] + 0.02) / 12.0);
+        vl.keep(q, chute);
+    }
+    const double U = vl.frame_shift()[0];
+    VerletList after = vl;
+    after.keep(q, chute);  // the grains stood still: the estimate moves on
+    const double dU = after.frame_shift()[0] - U;
+    REQUIRE(std::abs(dU) > 0.015);
+    // grain 1 (not in the estimate's sample) 0.09 from the frame, on the side the frame leaves
+    const double x1 = p.x[1] + U - std::copysign(0.09, dU);
+    q.x[1] = x1 - 12.0 * std::floor(x1 / 12.0);
+    REQUIRE_FALSE(vl.moved_beyond_half_skin(q, chute, 0, q.size()));
+    const double max2 = vl.max_displacement2(q, chute, 0, q.size());
+    const auto shift_then = vl.frame_shift();
+    vl.keep(q, chute);
+    REQUIRE(vl.frame_shift()[0] == after.frame_shift()[0]);
+    CHECK(vl.moved_beyond_half_skin(q, chute, 0, q.size()));           // the next test fires
+    CHECK(vl.may_move_beyond_half_skin(max2, 0.0, shift_then, chute));  // and the bound saw it coming
+}
+
 TEST_CASE("Verlet list in the moving frame: a uniform drift along a periodic axis needs no rebuild",
           "[neighbour]") {
     // Distances do not change when all particles move by the same U along the periodic axis,

@@ -4,6 +4,7 @@
 #include <algorithm>
 
 #include <cmath>
+#include <limits>
 #include <map>
 #include <vector>
 
@@ -209,11 +210,15 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
     // the chunk before it and from its own. Over three rebuilds, 2 and 3 threads (the threaded
     // pass: records for those grains, direct additions for the others) must give the serial
     // pass's bits.
-    const auto run = [](int threads) {
+    // On one thread, also with the begin pass run ahead inside the force sweep (forced on for
+    // this state, below the default size for it).
+    const auto run = [](int threads, std::size_t begin_ahead_from = SimulationOptions{}.begin_ahead_min_particles) {
         auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
         SimulationOptions o;
         o.time_step = 2e-5;
         o.threads = threads;
+        o.begin_ahead_min_particles = begin_ahead_from;
+        o.profile = true;
         ChuteSimulation sim(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
                             setup.materials, o, VerletList());
         sim.run(400);
@@ -222,9 +227,14 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
     const auto a = run(1);
     REQUIRE(a.neighbours().rebuild_count() >= 3);
     REQUIRE(a.contact_count() > 1000);
-    for (const int threads : {2, 3}) {
+    CHECK(a.profile().begun_ahead == 0);
+    for (const int threads : {1, 2, 3}) {
         INFO(threads << " threads");
-        const auto b = run(threads);
+        const auto b = threads == 1 ? run(1, 0) : run(threads);
+        if (threads == 1) {
+            CHECK(b.profile().begun_ahead > 300);  // most steps
+            CHECK(b.neighbours().rebuild_count() == a.neighbours().rebuild_count());
+        }
         CHECK((a.particles().x == b.particles().x));  // (( )): no dump of the arrays
         CHECK((a.particles().z == b.particles().z));
         CHECK((a.particles().vx == b.particles().vx));
@@ -497,4 +507,79 @@ TEST_CASE("a fault between two rebuilds of a threaded run is reported at its own
     // run() went on from step to step inside the parallel region (the barrier between them)
     CHECK(a.profile().begin_wait > 0.0);
     CHECK(b.profile().begin_wait == 0.0);
+}
+
+namespace {
+/// The shared flowing state repeated `copies` times along x (ids renumbered): a longer cell at
+/// the same width and hold-up, so x is the slowest axis of the spatial sort.
+ChuteSimulation long_flowing_cell(int copies, SimulationOptions o) {
+    auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+    const ParticleData& p = setup.state.particles;
+    ParticleData out;
+    std::int64_t id = 1;
+    for (int c = 0; c < copies; ++c)
+        for (std::size_t i = 0; i < p.size(); ++i) {
+            Vec3 x = p.position(i);
+            x.x += c * setup.length;
+            out.add(id++, p.radius[i], p.mass[i], x, p.velocity(i), p.angular_velocity(i), p.species[i]);
+        }
+    return ChuteSimulation(std::move(out), ChuteBoundary(copies * setup.length, setup.width, setup.angle),
+                           setup.materials, o, VerletList());
+}
+} // namespace
+
+TEST_CASE("the begin pass run ahead in the force sweep changes nothing, across a periodic seam too",
+          "[determinism][threads]") {
+    // Three copies of the shared state along x (27 501 grains, L = 60 > W = 40): the sort's
+    // slowest axis is the periodic x, so the first rows read grains at the far end of the
+    // arrays, across the seam (the ahead begin does those first). Default options on one
+    // thread run the ahead begin here; against it: one thread without it, and two threads.
+    // Sorts and rebuilds fall inside the run (no ahead begin across them).
+    SimulationOptions o;
+    o.time_step = 2e-5;
+    o.sort_every = 150;
+    o.profile = true;
+    auto ahead = long_flowing_cell(3, o);
+    REQUIRE(ahead.particles().size() >= o.begin_ahead_min_particles);
+    o.begin_ahead_min_particles = std::numeric_limits<std::size_t>::max();
+    auto separate = long_flowing_cell(3, o);
+    o.threads = 2;
+    auto threaded = long_flowing_cell(3, o);
+    ahead.run(320);
+    separate.run(320);
+    threaded.run(320);
+    REQUIRE(ahead.neighbours().rebuild_count() >= 3);
+    CHECK(ahead.profile().begun_ahead > 250);
+    CHECK(separate.profile().begun_ahead == 0);
+    CHECK(ahead.neighbours().rebuild_count() == separate.neighbours().rebuild_count());
+    for (const auto* b : {&separate, &threaded}) {
+        check_same_state(ahead, *b);
+        CHECK((ahead.particles().vx == b->particles().vx));
+        CHECK((ahead.particles().tz == b->particles().tz));
+    }
+}
+
+TEST_CASE("a fault in a run with the begin pass ahead is reported at its own step", "[checks]") {
+    // As for threads above: the failing step of run() and of single steps give the same
+    // message and the same state, with the ahead begin forced on (a settling bed).
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    const MaterialTable m = testing::settling_materials();
+    SimulationOptions o{testing::settling_dt};
+    o.max_overlap_fraction = 0.001;
+    o.begin_ahead_min_particles = 0;
+    o.profile = true;
+    auto a = make_chute_simulation(c, m, o);
+    auto b = make_chute_simulation(c, m, o);
+    std::string in_run, stepwise;
+    try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
+    for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
+        try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+    }
+    INFO(in_run);
+    REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
+    CHECK(a.profile().begun_ahead > 1000);  // the steps before the fault began ahead
+    CHECK(b.profile().begun_ahead == 0);    // single steps never do
+    CHECK(in_run == stepwise);
+    CHECK(a.step_count() == b.step_count());
+    check_same_state(a, b);
 }

@@ -20,6 +20,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 #include <string>
 #include <tuple>
 #include <type_traits>
@@ -69,6 +70,14 @@ struct SimulationOptions {
     std::size_t sort_every = 1000;
     /// Time the phases of each step (Simulator::profile()); costs ~10 clock reads per step.
     bool profile = false;
+    /// On one thread, systems of at least this many grains run each step's begin pass inside
+    /// its force sweep, block by block ahead of the rows that read it, whenever the step before
+    /// has bounded every grain's next displacement within the Verlet list's skin: one sweep
+    /// over memory per step instead of two. Measured on the Intel VM (docs/performance.md):
+    /// 1.09-1.11x at 1.5e5 grains, 1.09-1.22x at 5.9e5, 1.21-1.23x at 1.2e6, 1.00-1.07x at
+    /// 3.7e4, 0.95-1.02x at 9 167 (where the state nearly fits the 2 MB L2 cache). The
+    /// trajectory does not depend on it.
+    std::size_t begin_ahead_min_particles = 16384;
 };
 
 /// Wall-clock seconds per phase of the step, summed over `steps` steps. With threads, the
@@ -91,6 +100,7 @@ struct StepProfile {
     /// and fused begin passes; without the waits), to see the load balance
     std::vector<double> thread_busy;
     std::size_t steps = 0, rebuilds = 0;
+    std::size_t begun_ahead = 0;  ///< steps whose begin pass ran ahead inside their force sweep
     [[nodiscard]] double total() const noexcept {
         return begin_pass + sort + neighbour_check + neighbour_build + pairs + pair_wait + pair_records + walls +
                end_pass + end_wait + checks + begin_wait;
@@ -159,7 +169,7 @@ private:
     std::size_t advance(std::size_t remaining) {
         const double dt = options_.time_step;
         const double t0 = profile_now();
-        if (!begun_) begin_step_pass(dt);
+        if (!begun_ && !begin_ahead_) begin_step_pass(dt);
         begun_ = false;
         if (options_.profile) profile_.begin_pass += profile_now() - t0;
         constexpr bool fused = RangedIntegrator<Integ>;
@@ -174,7 +184,7 @@ private:
             const double t1 = profile_now();
             // a fused begin pass ran only after checks_pass() held for this step, and it has
             // since put the next step's positions into the position sums: accept this step
-            if (begun_) accept_checked_step();
+            if (begun_ || begin_ahead_) accept_checked_step();
             else check_state(fused);
             if (options_.profile) profile_.checks += profile_now() - t1;
         }
@@ -316,7 +326,7 @@ public:
         set_clock(step, time);
         neighbours_.invalidate();
         chunk_.clear();
-        begun_ = forces_seeded_ = false;
+        begun_ = forces_seeded_ = begin_ahead_ = false;
         previous_kinetic_energy_ = kinetic_energy();
         check_state();
     }
@@ -437,8 +447,20 @@ private:
             bool moved = false;
             PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
             reset_position_sums(sums);
+            // one chunk (begins_ahead): the largest displacement is kept for the ahead decision
+            double* max2 = nullptr;
+            if constexpr (begins_ahead) {
+                if (chunk_.size() == 2) {
+                    begin_max2_ = 0.0;
+                    begin_shift_ = neighbours_.frame_shift();
+                    max2 = &begin_max2_;
+                }
+            }
             for (std::size_t s = b; s < e; s += block_size)
-                moved = begin_block(s, std::min(e, s + block_size), dt, domain, sums, moved);
+                moved = begin_block(s, std::min(e, s + block_size), dt, domain, sums, moved, max2);
+            if constexpr (begins_ahead) {
+                if (max2 != nullptr) moved = neighbours_.beyond_half_skin(begin_max2_);
+            }
             moved_[c] = moved ? 1 : 0;
         }
     }
@@ -481,14 +503,19 @@ private:
     /// returns how many did.
     std::size_t compute_forces(bool end_step = false, bool check = false, bool begin_next = false, std::size_t more = 0) {
         const double t0 = profile_now();
-        if (options_.sort_every > 0 && step_ % options_.sort_every == 0 && step_ != last_sort_step_) {
+        // begin_ahead_: the step's begin pass runs inside its force sweep (one thread); the last
+        // force pass found that no rebuild, sort or new wall list is due, and the frame estimate
+        // of the neighbour search follows after the sweep (VerletList::keep)
+        if (!begin_ahead_ && options_.sort_every > 0 && step_ % options_.sort_every == 0 && step_ != last_sort_step_) {
             sort_particles();
             last_sort_step_ = step_;
         }
         const Domain domain = boundary_.domain();
         const double t1 = profile_now();
         bool rebuilt = false;
-        if constexpr (RangedNeighbourSearch<Neighbours>) {
+        if (begin_ahead_) {
+            rebuilt = false;
+        } else if constexpr (RangedNeighbourSearch<Neighbours>) {
             // the displacement test already ran in the begin pass when moved_known_
             rebuilt = moved_known_ ? neighbours_.update(p_, domain, pairs_,
                                                         std::any_of(moved_.begin(), moved_.end(), [](auto m) { return m != 0; }))
@@ -498,6 +525,14 @@ private:
         }
         moved_known_ = false;
         if (rebuilt || !wall_lists_current_) build_wall_candidates();
+        if constexpr (begins_ahead) {
+            if (begin_ahead_enabled() && (rebuilt || begin_need_.size() != (p_.size() + block_size - 1) / block_size))
+                build_begin_order();
+            if (rebuilt) {  // the new list's reference is the current positions (frame shift reset)
+                begin_max2_ = 0.0;
+                begin_shift_ = neighbours_.frame_shift();
+            }
+        }
         touching_.resize(pairs_.size());
         if (rebuilt || chunk_.size() != static_cast<std::size_t>(options_.threads) + 1 || chunk_.back() != p_.size() ||
             pair_chunk_.back() != pairs_.size())
@@ -628,6 +663,49 @@ private:
     static constexpr bool ranged_begin = RangedIntegrator<Integ> && RangedBoundary<Bound>;
     /// The begin pass computes the position sums (else the end pass of a check step does).
     static constexpr bool positions_summed_in_begin_pass = ranged_begin;
+    /// On one thread a step's begin pass may run inside its force sweep, ahead of the rows that
+    /// read each block, when the last force pass could bound every grain's next displacement
+    /// (an integrator with end_step_drift2, a neighbour search with the one-step-ahead test, and
+    /// a list the simulator may keep without a rebuild). When that test cannot exclude a
+    /// rebuild, the next step runs its begin pass on its own, with the exact test, as before:
+    /// the rebuilds happen at the same steps either way.
+    static constexpr bool begins_ahead = ranged_begin && DriftBoundIntegrator<Integ> &&
+                                         AheadNeighbourSearch<Neighbours> && keeps_list<Neighbours>;
+    /// The rows of the pair list that read a grain far before them (across a periodic seam when
+    /// the seam's axis is the slowest of the sort) have their `second` from begin_tail_ on: the
+    /// ahead begin pass does those grains first. begin_need_[block]: the ahead begin must have
+    /// reached this particle before the block's rows run.
+    void build_begin_order() {
+        const std::size_t n = p_.size(), blocks = (n + block_size - 1) / block_size;
+        const auto *first = pairs_.first.data(), *second = pairs_.second.data();
+        constexpr std::size_t reach = 4 * block_size;  // beyond it a pair's `second` counts as far
+        std::size_t tail = n;
+        for (std::size_t k = 0; k < pairs_.size(); ++k)
+            if (second[k] >= first[k] + reach) tail = std::min<std::size_t>(tail, second[k]);
+        begin_need_.assign(blocks, 0);
+        for (std::size_t k = 0; k < pairs_.size(); ++k)
+            if (second[k] < tail) {
+                std::size_t& need = begin_need_[first[k] / block_size];
+                need = std::max<std::size_t>(need, second[k] + 1u);
+            }
+        std::size_t reached = 0;
+        for (std::size_t q = 0; q < blocks; ++q) {
+            reached = std::max({reached, begin_need_[q], std::min(n, (q + 1) * block_size)});
+            begin_need_[q] = reached;
+        }
+        begin_tail_ = tail;
+    }
+    /// The ahead begin pass is compiled (begins_ahead) and chosen (one thread, enough grains).
+    [[nodiscard]] bool begin_ahead_enabled() const noexcept {
+        return begins_ahead && options_.threads == 1 && p_.size() >= options_.begin_ahead_min_particles;
+    }
+    /// May the step after this one begin ahead in its sweep, as far as sorting and the wall
+    /// lists go? (The rebuild test is the displacement bound of the force pass.)
+    [[nodiscard]] bool next_step_may_begin_ahead() const noexcept {
+        const std::size_t next = step_ + 1;
+        if (options_.sort_every > 0 && next % options_.sort_every == 0 && next != last_sort_step_) return false;
+        return wall_lists_current_;
+    }
     /// Per chunk of particles: the records of the threaded pass and the chunk's reductions;
     /// aligned to cache lines so that threads never write to the same line.
     struct alignas(64) ChunkScratch {
@@ -972,10 +1050,16 @@ private:
         reset_velocity_sums(sums);
         if constexpr (!positions_summed_in_begin_pass) reset_position_sums(sums.positions[position_slot_]);
     }
-    /// End kick of particles [b, e) (one cache block) and, on a check step, their sums.
-    void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums) noexcept {
+    /// End kick of particles [b, e) (one cache block) and, on a check step, their sums. With
+    /// drift2 (begins_ahead), the largest squared drift of the next begin pass is gathered there.
+    void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, double* drift2 = nullptr) noexcept {
         if constexpr (RangedIntegrator<Integ>) {
-            integrator_.end_step(p_, options_.time_step, b, e);
+            if constexpr (DriftBoundIntegrator<Integ>) {
+                if (drift2 != nullptr) *drift2 = std::max(*drift2, integrator_.end_step_drift2(p_, options_.time_step, b, e));
+                else integrator_.end_step(p_, options_.time_step, b, e);
+            } else {
+                integrator_.end_step(p_, options_.time_step, b, e);
+            }
             if (check) {
                 add_velocity_sums(b, e, sums);
                 if constexpr (!positions_summed_in_begin_pass) add_position_sums(b, e, sums.positions[position_slot_]);
@@ -985,13 +1069,19 @@ private:
 
     /// The begin pass of particles [s, f) (one cache block): kick, drift, wrap, the rebuild
     /// test (skipped once `moved`), position sums, body forces. Returns moved.
+    /// With max2 (begins_ahead), the largest squared displacement is gathered there instead
+    /// (every block measured; `moved` is left to the caller).
     bool begin_block(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
-                     bool moved) noexcept {
+                     bool moved, double* max2 = nullptr) noexcept {
         if constexpr (ranged_begin) {
             integrator_.begin_step(p_, dt, s, f);
             boundary_.wrap(p_, s, f);
-            if constexpr (RangedNeighbourSearch<Neighbours>)
+            if constexpr (begins_ahead) {
+                if (max2 != nullptr) *max2 = std::max(*max2, neighbours_.max_displacement2(p_, domain, s, f));
+                else moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
+            } else if constexpr (RangedNeighbourSearch<Neighbours>) {
                 moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
+            }
             add_position_sums(s, f, sums);
             body_forces(s, f);  // the next force evaluation starts from m g (forces_seeded_)
         }
@@ -1008,7 +1098,9 @@ private:
         const PairView v = pair_view(domain);
         const std::size_t C = chunk_.size() - 1;
         const bool prof = options_.profile;
-        const bool seeded = forces_seeded_;  // the begin pass already set F = m g, T = 0
+        const bool ahead = begin_ahead_;  // this step's begin pass runs here, ahead of the rows
+        begin_ahead_ = false;
+        const bool seeded = forces_seeded_ || ahead;  // the begin pass set (or sets) F = m g, T = 0
         forces_seeded_ = false;
         const double dt = options_.time_step;
         if (C == 1) {
@@ -1028,15 +1120,43 @@ private:
             // each block right after the block's end kick, while its data are in cache. A
             // block is complete then: the rows of later blocks touch only later particles
             // (second > first), and their walls only their own.
-            const bool begin_in_blocks = end_step && begin_next && !check && ranged_begin;
+            // (Where the begin pass can run ahead of the rows, begins_ahead, it does so instead.)
+            const bool use_ahead = begin_ahead_enabled();
+            const bool begin_in_blocks = !use_ahead && end_step && begin_next && !check && ranged_begin;
             bool moved = false;
             PositionSums& next_positions = s.checks.positions[position_slot_ ^ 1u];
-            if (begin_in_blocks) reset_position_sums(next_positions);
+            if (begin_in_blocks || ahead) reset_position_sums(next_positions);
             double t_begin = 0.0;
+            // Ahead (begins_ahead): this step's begin pass runs block by block just before the
+            // rows that read the block (begin_need_; the grains that rows far before them read,
+            // across a periodic seam, from begin_tail_ on, first), so the step is one sweep.
+            // Meanwhile a bound on each grain's next displacement is gathered after its end
+            // kick, to decide whether the next step's begin may run ahead as well.
+            const std::size_t tail = ahead ? begin_tail_ : n;
+            if (ahead && prof) ++profile_.begun_ahead;
+            std::size_t begun_to = 0;
+            auto begin_up_to = [&](std::size_t to) {
+                const double tb = profile_now();
+                for (; begun_to < to; begun_to = std::min(to, begun_to + block_size))
+                    begin_block(begun_to, std::min(to, begun_to + block_size), dt, domain, next_positions, false,
+                                &begin_max2_);
+                t_begin += profile_now() - tb;
+            };
+            if (ahead) {
+                begin_max2_ = 0.0;  // this step's displacements, measured by the ahead begin pass
+                if constexpr (begins_ahead) begin_shift_ = neighbours_.frame_shift();
+                const double tb = profile_now();
+                for (std::size_t q = tail; q < n; q += block_size)
+                    begin_block(q, std::min(n, q + block_size), dt, domain, next_positions, false, &begin_max2_);
+                t_begin += profile_now() - tb;
+            }
+            const bool bound_next = use_ahead && end_step && begin_next;
+            double drift2 = 0.0;  // bound of the next step's squared drift
             const auto* first = pairs_.first.data();
             std::size_t kb = 0;
             for (std::size_t b = 0; b < n; b += block_size) {
                 const std::size_t e = std::min(n, b + block_size);
+                if (ahead) begin_up_to(std::min(tail, begin_need_[b / block_size]));
                 const auto ke = static_cast<std::size_t>(
                     std::lower_bound(first + kb, first + pairs_.size(), e) - first);
                 pair_rows<Periodic, false>(v, kb, ke, n, s, 0);
@@ -1044,7 +1164,7 @@ private:
                 const double t1 = profile_now();
                 wall_forces(b, e, s.wall_contacts, s.wall_excess);
                 const double t2 = profile_now();
-                if (end_step) end_block(b, e, check, s.checks);
+                if (end_step) end_block(b, e, check, s.checks, bound_next ? &drift2 : nullptr);
                 const double t3 = profile_now();
                 if (begin_in_blocks) moved = begin_block(b, e, dt, domain, next_positions, moved);
                 t_walls += t2 - t1;
@@ -1052,12 +1172,38 @@ private:
                 t_begin += profile_now() - t3;
             }
             finish_springs(s, 0);
+            if (ahead) {
+                // the bound of the step before guaranteed this (a failure is a bug, not a fault
+                // of the run: the step may have missed contacts)
+                if constexpr (begins_ahead) {
+                    if (neighbours_.beyond_half_skin(begin_max2_))
+                        throw std::logic_error(fmt::format(
+                            "granular internal error at step {}: a step began ahead of its force sweep although a "
+                            "grain had moved {:g} since the neighbour list was built (skin {:g}); please report",
+                            step_, std::sqrt(begin_max2_), neighbours_.skin()));
+                }
+                // this step's positions are summed; the frame estimate follows them (what the
+                // neighbour update before the sweep does otherwise)
+                position_slot_ ^= 1u;
+                if constexpr (keeps_list<Neighbours>) {
+                    const double tk = profile_now();
+                    neighbours_.keep(p_, domain);
+                    if (prof) profile_.neighbour_check += profile_now() - tk;
+                }
+            }
             const double t3 = profile_now();
             if (begin_in_blocks) {
                 begun_ = true;
                 moved_[0] = moved ? 1 : 0;
             } else {
-                begun_ = end_step && begin_next && (!check || checks_pass());
+                const bool go_on = end_step && begin_next && (!check || checks_pass());
+                if constexpr (begins_ahead) {
+                    // the next step's begin runs ahead in its sweep when no rebuild can be due
+                    begin_ahead_ = go_on && use_ahead && next_step_may_begin_ahead() &&
+                                   !neighbours_.may_move_beyond_half_skin(begin_max2_, std::sqrt(drift2), begin_shift_,
+                                                                          domain);
+                }
+                begun_ = go_on && !begin_ahead_;
                 if (begun_) begin_chunk(0, dt, domain);
             }
             if (prof) {
@@ -1490,6 +1636,13 @@ private:
     std::vector<std::uint8_t> moved_;  ///< per chunk: some particle moved beyond skin/2 (begin pass)
     bool moved_known_ = false;         ///< moved_ is valid for the coming force evaluation
     bool begun_ = false;               ///< the next step's begin pass ran in the last force pass
+    bool begin_ahead_ = false;         ///< the next step's begin pass runs ahead in its force sweep (begins_ahead)
+    std::vector<std::size_t> begin_need_;  ///< per cache block (build_begin_order)
+    std::size_t begin_tail_ = 0;           ///< first grain begun before the others (build_begin_order)
+    /// the largest squared displacement at the last begin pass (one thread, begins_ahead), and
+    /// the frame shift it was measured with
+    double begin_max2_ = std::numeric_limits<double>::infinity();
+    std::array<double, 3> begin_shift_{};
     bool chunk_times_valid_ = false;   ///< scratch_[c].busy measured over the current chunks
     StepProfile profile_;
     std::size_t step_ = 0;

@@ -6,6 +6,7 @@
 // Forces are computed once per step; velocity-dependent forces (dashpots, friction) are
 // evaluated with the velocities available after begin_step (for velocity Verlet, the
 // half-step velocities v(t + dt/2), as in LAMMPS fix nve/sphere).
+#include <cmath>
 #include <concepts>
 #include <cstddef>
 
@@ -28,7 +29,26 @@ concept RangedIntegrator = Integrator<I> && requires(I& i, ParticleData& p, doub
     i.end_step(p, dt, b, e);
 };
 
+/// An integrator whose ranged end_step can also tell how far the next begin_step will move
+/// the particles: end_step_drift2(p, dt, b, e) does end_step(p, dt, b, e) and returns the
+/// largest |x_next - x|^2 over [b, e) (up to the rounding of x_next). Lets the simulator
+/// decide whether the next step needs a neighbour rebuild before that step's begin pass has
+/// run; optional.
+template <class I>
+concept DriftBoundIntegrator = RangedIntegrator<I> && requires(const I& i, ParticleData& p, double dt,
+                                                                std::size_t b, std::size_t e) {
+    { i.end_step_drift2(p, dt, b, e) } -> std::same_as<double>;
+};
+
 namespace detail {
+/// max over [b, e) of |v|^2.
+inline double max_speed2(const ParticleData& p, std::size_t b, std::size_t e) noexcept {
+    const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
+    double max2 = 0.0;
+#pragma omp simd reduction(max : max2)
+    for (std::size_t i = b; i < e; ++i) max2 = std::max(max2, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
+    return max2;
+}
 // The arrays are distinct vectors; __restrict tells the compiler so, and the loops vectorise.
 inline void kick_one(double* __restrict v, const double* __restrict f, const double* __restrict inv, double h,
                      std::size_t n) noexcept {
@@ -58,36 +78,61 @@ inline void drift(ParticleData& p, double h, std::size_t b, std::size_t e) noexc
 inline void drift(ParticleData& p, double h) noexcept { drift(p, h, 0, p.size()); }
 /// kick(h) and, with Drift, drift(dt) of n particles in one loop: each array is read once
 /// (the separate loops read v and x twice); the same operations per particle, so the same
-/// bits. Restrict parameters let the compiler vectorise the loop.
-template <bool Drift>
-inline void kick_drift_arrays(double* __restrict vx, double* __restrict vy, double* __restrict vz,
+/// bits. Restrict parameters let the compiler vectorise the loop. With NextSpeed (and no
+/// Drift) it returns max |v + h F/m|^2 after the kick: the squared velocity of the next
+/// kick-drift with the same F (else 0).
+template <bool Drift, bool NextSpeed = false>
+inline double kick_drift_arrays(double* __restrict vx, double* __restrict vy, double* __restrict vz,
                               double* __restrict wx, double* __restrict wy, double* __restrict wz,
                               double* __restrict x, double* __restrict y, double* __restrict z,
                               const double* __restrict fx, const double* __restrict fy, const double* __restrict fz,
                               const double* __restrict tx, const double* __restrict ty, const double* __restrict tz,
                               const double* __restrict inv_mass, const double* __restrict inv_inertia, double h,
                               double dt, std::size_t n) noexcept {
-    for (std::size_t i = 0; i < n; ++i) {
-        vx[i] += h * inv_mass[i] * fx[i];
-        vy[i] += h * inv_mass[i] * fy[i];
-        vz[i] += h * inv_mass[i] * fz[i];
-        wx[i] += h * inv_inertia[i] * tx[i];
-        wy[i] += h * inv_inertia[i] * ty[i];
-        wz[i] += h * inv_inertia[i] * tz[i];
-        if constexpr (Drift) {
-            x[i] += dt * vx[i];
-            y[i] += dt * vy[i];
-            z[i] += dt * vz[i];
+    static_assert(!(Drift && NextSpeed));
+    double max2 = 0.0;
+    if constexpr (NextSpeed) {
+        // the kick of the loop below, then the squared velocity the next kick would give (a
+        // max reduction: the pragma lets it vectorise). Two loops: one body in a lambda shared
+        // by both lost the restrict qualification and the vectorisation (0.80x on one thread)
+#pragma omp simd reduction(max : max2)
+        for (std::size_t i = 0; i < n; ++i) {
+            vx[i] += h * inv_mass[i] * fx[i];
+            vy[i] += h * inv_mass[i] * fy[i];
+            vz[i] += h * inv_mass[i] * fz[i];
+            wx[i] += h * inv_inertia[i] * tx[i];
+            wy[i] += h * inv_inertia[i] * ty[i];
+            wz[i] += h * inv_inertia[i] * tz[i];
+            const double nx = vx[i] + h * inv_mass[i] * fx[i], ny = vy[i] + h * inv_mass[i] * fy[i],
+                         nz = vz[i] + h * inv_mass[i] * fz[i];
+            max2 = std::max(max2, nx * nx + ny * ny + nz * nz);
+        }
+    } else {
+        for (std::size_t i = 0; i < n; ++i) {
+            vx[i] += h * inv_mass[i] * fx[i];
+            vy[i] += h * inv_mass[i] * fy[i];
+            vz[i] += h * inv_mass[i] * fz[i];
+            wx[i] += h * inv_inertia[i] * tx[i];
+            wy[i] += h * inv_inertia[i] * ty[i];
+            wz[i] += h * inv_inertia[i] * tz[i];
+            if constexpr (Drift) {
+                x[i] += dt * vx[i];
+                y[i] += dt * vy[i];
+                z[i] += dt * vz[i];
+            }
         }
     }
+    return max2;
 }
-/// v += h F / m, w += h T / I and, with Drift, x += dt v for particles [b, e), in one loop.
-template <bool Drift>
-inline void kick_drift(ParticleData& p, double h, double dt, std::size_t b, std::size_t e) noexcept {
-    kick_drift_arrays<Drift>(p.vx.data() + b, p.vy.data() + b, p.vz.data() + b, p.wx.data() + b, p.wy.data() + b,
-                             p.wz.data() + b, p.x.data() + b, p.y.data() + b, p.z.data() + b, p.fx.data() + b,
-                             p.fy.data() + b, p.fz.data() + b, p.tx.data() + b, p.ty.data() + b, p.tz.data() + b,
-                             p.inv_mass.data() + b, p.inv_inertia.data() + b, h, dt, e - b);
+/// v += h F / m, w += h T / I and, with Drift, x += dt v for particles [b, e), in one loop;
+/// with NextSpeed, kick_drift_arrays' max |v + h F/m|^2.
+template <bool Drift, bool NextSpeed = false>
+inline double kick_drift(ParticleData& p, double h, double dt, std::size_t b, std::size_t e) noexcept {
+    return kick_drift_arrays<Drift, NextSpeed>(p.vx.data() + b, p.vy.data() + b, p.vz.data() + b, p.wx.data() + b,
+                                               p.wy.data() + b, p.wz.data() + b, p.x.data() + b, p.y.data() + b,
+                                               p.z.data() + b, p.fx.data() + b, p.fy.data() + b, p.fz.data() + b,
+                                               p.tx.data() + b, p.ty.data() + b, p.tz.data() + b,
+                                               p.inv_mass.data() + b, p.inv_inertia.data() + b, h, dt, e - b);
 }
 } // namespace detail
 
@@ -102,6 +147,10 @@ struct VelocityVerlet {
     void end_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
         detail::kick_drift<false>(p, 0.5 * dt, dt, b, e);
     }
+    /// end_step; the next begin_step drifts by dt (v + dt/2 F/m).
+    double end_step_drift2(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
+        return dt * dt * detail::kick_drift<false, true>(p, 0.5 * dt, dt, b, e);
+    }
 };
 
 /// Symplectic (semi-implicit) Euler: x += dt v, then v += dt F(x)/m. First order.
@@ -115,9 +164,14 @@ struct SymplecticEuler {
     void end_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
         detail::kick(p, dt, b, e);
     }
+    /// end_step; the next begin_step drifts by dt v.
+    double end_step_drift2(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
+        end_step(p, dt, b, e);
+        return dt * dt * detail::max_speed2(p, b, e);
+    }
 };
 
-static_assert(RangedIntegrator<VelocityVerlet>);
-static_assert(RangedIntegrator<SymplecticEuler>);
+static_assert(DriftBoundIntegrator<VelocityVerlet>);
+static_assert(DriftBoundIntegrator<SymplecticEuler>);
 
 } // namespace granular

@@ -32,4 +32,15 @@ concept RangedNeighbourSearch =
         { n.update(p, d, l, moved) } -> std::same_as<bool>;
     };
 
+/// A ranged neighbour search that can also tell, one step ahead, whether a bound on every
+/// particle's next displacement may trigger a rebuild (VerletList); optional.
+template <class N>
+concept AheadNeighbourSearch =
+    RangedNeighbourSearch<N> && requires(const N& cn, const ParticleData& p, const Domain& d, std::size_t b,
+                                         std::size_t e, double x) {
+        { cn.max_displacement2(p, d, b, e) } -> std::same_as<double>;
+        { cn.beyond_half_skin(x) } -> std::same_as<bool>;
+        { cn.may_move_beyond_half_skin(x, x, cn.frame_shift(), d) } -> std::same_as<bool>;
+    };
+
 } // namespace granular

@@ -87,11 +87,17 @@ public:
     /// when the list is stale or was built for another number of particles.)
     [[nodiscard]] bool moved_beyond_half_skin(const ParticleData& p, const Domain& d, std::size_t b,
                                               std::size_t e) const noexcept {
-        if (stale_ || p.size() != x0_.size()) return true;
+        return beyond_half_skin(max_displacement2(p, d, b, e));
+    }
+
+    /// Largest squared displacement (frame shift removed) over [b, e) since the build, as the
+    /// rebuild test computes it; infinite when the list is stale or built for other particles.
+    [[nodiscard]] double max_displacement2(const ParticleData& p, const Domain& d, std::size_t b,
+                                           std::size_t e) const noexcept {
+        if (stale_ || p.size() != x0_.size()) return std::numeric_limits<double>::infinity();
         // positions on periodic axes are wrapped into one period, so |x - x0| < L
         const auto L = d.periods();
         const double hx = 0.5 * L[0], hy = 0.5 * L[1], hz = 0.5 * L[2];
-        const double limit2 = limit2_;
         double max2 = 0.0;
         const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
         const float *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
@@ -106,7 +112,27 @@ public:
             if (pz) dz = wrapped_difference<true>(dz, L[2], hz);
             max2 = std::max(max2, dx * dx + dy * dy + dz * dz);
         }
-        return max2 > limit2;
+        return max2;
+    }
+    /// Does a largest squared displacement `max2` (max_displacement2 over all particles) call
+    /// for a rebuild?
+    [[nodiscard]] bool beyond_half_skin(double max2) const noexcept { return !(max2 <= limit2_); }
+    /// A rebuild test one step ahead: could the next test fail if every particle, displaced by
+    /// at most sqrt(max2) at the last test (with the frame shift `shift_then`), moves by at most
+    /// `drift` more? The frame shift may have moved since; a margin covers the rounding of the
+    /// drift. Never false when the next test would rebuild.
+    [[nodiscard]] bool may_move_beyond_half_skin(double max2, double drift, const std::array<double, 3>& shift_then,
+                                                 const Domain& d) const noexcept {
+        if (stale_ || !(max2 <= limit2_) || !(drift < std::numeric_limits<double>::infinity())) return true;
+        const auto L = d.periods();
+        double du2 = 0.0;
+        for (int a = 0; a < 3; ++a) {
+            if (!d.periodic[a]) continue;
+            const double du = wrapped_difference<true>(shift_[a] - shift_then[a], L[a], 0.5 * L[a]);
+            du2 += du * du;
+        }
+        const double r = (std::sqrt(max2) + drift) * (1.0 + 1e-12) + std::sqrt(du2) + 1e-9;
+        return r * r > limit2_;
     }
 
 private:
