@@ -1076,9 +1076,8 @@ private:
         if constexpr (ranged_begin) {
             integrator_.begin_step(p_, dt, s, f);
             boundary_.wrap(p_, s, f);
-            if constexpr (begins_ahead) {
-                if (max2 != nullptr) *max2 = std::max(*max2, neighbours_.max_displacement2(p_, domain, s, f));
-                else moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
+            if (max2 != nullptr) {  // only where begins_ahead
+                if constexpr (begins_ahead) *max2 = std::max(*max2, neighbours_.max_displacement2(p_, domain, s, f));
             } else if constexpr (RangedNeighbourSearch<Neighbours>) {
                 moved = moved || neighbours_.moved_beyond_half_skin(p_, domain, s, f);
             }
@@ -1134,21 +1133,18 @@ private:
             // kick, to decide whether the next step's begin may run ahead as well.
             const std::size_t tail = ahead ? begin_tail_ : n;
             if (ahead && prof) ++profile_.begun_ahead;
-            std::size_t begun_to = 0;
-            auto begin_up_to = [&](std::size_t to) {
+            // the ahead begin pass of grains [from, to), in cache blocks, displacements measured
+            auto begin_ahead_range = [&](std::size_t from, std::size_t to) {
                 const double tb = profile_now();
-                for (; begun_to < to; begun_to = std::min(to, begun_to + block_size))
-                    begin_block(begun_to, std::min(to, begun_to + block_size), dt, domain, next_positions, false,
-                                &begin_max2_);
+                for (std::size_t q = from; q < to; q += block_size)
+                    begin_block(q, std::min(to, q + block_size), dt, domain, next_positions, false, &begin_max2_);
                 t_begin += profile_now() - tb;
             };
+            std::size_t begun_to = 0;  // the ahead begin has done [0, begun_to) and [tail, n)
             if (ahead) {
                 begin_max2_ = 0.0;  // this step's displacements, measured by the ahead begin pass
                 if constexpr (begins_ahead) begin_shift_ = neighbours_.frame_shift();
-                const double tb = profile_now();
-                for (std::size_t q = tail; q < n; q += block_size)
-                    begin_block(q, std::min(n, q + block_size), dt, domain, next_positions, false, &begin_max2_);
-                t_begin += profile_now() - tb;
+                begin_ahead_range(tail, n);
             }
             const bool bound_next = use_ahead && end_step && begin_next;
             double drift2 = 0.0;  // bound of the next step's squared drift
@@ -1156,7 +1152,13 @@ private:
             std::size_t kb = 0;
             for (std::size_t b = 0; b < n; b += block_size) {
                 const std::size_t e = std::min(n, b + block_size);
-                if (ahead) begin_up_to(std::min(tail, begin_need_[b / block_size]));
+                if (ahead) {
+                    const std::size_t to = std::min(tail, begin_need_[b / block_size]);
+                    if (to > begun_to) {
+                        begin_ahead_range(begun_to, to);
+                        begun_to = to;
+                    }
+                }
                 const auto ke = static_cast<std::size_t>(
                     std::lower_bound(first + kb, first + pairs_.size(), e) - first);
                 pair_rows<Periodic, false>(v, kb, ke, n, s, 0);
