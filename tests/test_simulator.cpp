@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <random>
 #include <vector>
 
 #include <granular/bench_state.hpp>
@@ -129,6 +130,62 @@ TEST_CASE("integrators converge at their order on a harmonic contact", "[integra
     CHECK(ev[2] < 1e-3 * 0.5 / 2e5);  // Verlet at the paper's dt: error < 0.1 % of the amplitude
 }
 
+namespace {
+/// Random grains with random forces and torques (a fixed seed).
+ParticleData random_grains(std::size_t n) {
+    std::mt19937_64 rng(20261216);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), r(0.3, 0.7);
+    ParticleData p;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double radius = r(rng);
+        p.add(static_cast<std::int64_t>(i), radius, sphere_mass(radius, 1.9), {10 * u(rng), 10 * u(rng), 10 * u(rng)},
+              {12 * u(rng), 3 * u(rng), 5 * u(rng)}, {40 * u(rng), 40 * u(rng), 40 * u(rng)});
+        p.fx.back() = 50 * u(rng); p.fy.back() = 50 * u(rng); p.fz.back() = 50 * u(rng);
+        p.tx.back() = 5 * u(rng); p.ty.back() = 5 * u(rng); p.tz.back() = 5 * u(rng);
+    }
+    return p;
+}
+template <class I>
+void check_per_grain_steps() {
+    const I integ{};
+    const double dt = 1e-3;  // large, so that the force term of the drift matters
+    const std::size_t n = 301;
+    ParticleData ranged = random_grains(n), grainwise = ranged;
+    // begin: the ranged step and the per-grain one give the same bits
+    integ.begin_step(ranged, dt, 0, n);
+    ParticleColumns c = grainwise.columns();
+    for (std::size_t i = 0; i < n; ++i) integ.begin_particle(c, i, dt);
+    CHECK((ranged.x == grainwise.x));
+    CHECK((ranged.vz == grainwise.vz));
+    CHECK((ranged.wy == grainwise.wy));
+    // end: the same bits, and the bound of the next drift is what the next step moves
+    const double ranged_max2 = integ.end_step_drift2(ranged, dt, 0, n);
+    std::vector<double> drift2(n);
+    double max2 = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+        integ.end_particle(c, i, dt);
+        drift2[i] = integ.next_drift2(c, i, dt);
+        max2 = std::max(max2, drift2[i]);
+    }
+    CHECK((ranged.vx == grainwise.vx));
+    CHECK((ranged.wz == grainwise.wz));
+    CHECK(max2 == Approx(ranged_max2).epsilon(1e-14));
+    const ParticleData before = grainwise;
+    for (std::size_t i = 0; i < n; ++i) integ.begin_particle(c, i, dt);
+    for (std::size_t i = 0; i < n; ++i) {
+        const double dx = grainwise.x[i] - before.x[i], dy = grainwise.y[i] - before.y[i],
+                     dz = grainwise.z[i] - before.z[i];
+        INFO("grain " << i);
+        CHECK(dx * dx + dy * dy + dz * dz == Approx(drift2[i]).epsilon(1e-9));
+    }
+}
+} // namespace
+
+TEST_CASE("the integrators' per-grain steps match their ranged steps and bound the next drift", "[integrator]") {
+    SECTION("velocity Verlet") { check_per_grain_steps<VelocityVerlet>(); }
+    SECTION("symplectic Euler") { check_per_grain_steps<SymplecticEuler>(); }
+}
+
 TEST_CASE("run-time checks stop a broken simulation with a clear message", "[checks]") {
     ChuteParameters c = ChuteParameters::monodisperse();
     c.length = 6;
@@ -151,6 +208,15 @@ TEST_CASE("run-time checks stop a broken simulation with a clear message", "[che
         sim.particles().vy[3] = -1e5;  // 2 D in one step: crosses y = 0
         CHECK_THROWS_WITH(sim.step(), Catch::Contains("escaped through the side wall y = 0") &&
                                           Catch::Contains(fmt::format("particle id {}", sim.particles().id[3])) &&
+                                          Catch::Contains("step 1"));
+    }
+    SECTION("particle beyond the other side wall") {
+        auto sim = make_chute_simulation(c);
+        const auto& y = sim.particles().y;  // the grain nearest to y = W crosses it
+        const auto i = static_cast<std::size_t>(std::max_element(y.begin(), y.end()) - y.begin());
+        sim.particles().vy[i] = 1e5;
+        CHECK_THROWS_WITH(sim.step(), Catch::Contains("escaped through the side wall y = W") &&
+                                          Catch::Contains(fmt::format("particle id {}", sim.particles().id[i])) &&
                                           Catch::Contains("step 1"));
     }
     SECTION("particle through the floor") {
@@ -556,6 +622,73 @@ TEST_CASE("the begin pass run ahead in the force sweep changes nothing, across a
         check_same_state(ahead, *b);
         CHECK((ahead.particles().vx == b->particles().vx));
         CHECK((ahead.particles().tz == b->particles().tz));
+    }
+}
+
+namespace {
+// The paper's integrator and the chute without their per-grain forms (begin_particle,
+// wrap_particle): a simulator built on them runs its begin and end passes as separate ranged
+// loops per policy, the straightforward reference for the fused per-grain passes.
+struct RangedOnlyVerlet {
+    static constexpr int order = VelocityVerlet::order;
+    VelocityVerlet v;
+    void begin_step(ParticleData& p, double dt) const noexcept { v.begin_step(p, dt); }
+    void end_step(ParticleData& p, double dt) const noexcept { v.end_step(p, dt); }
+    void begin_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept { v.begin_step(p, dt, b, e); }
+    void end_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept { v.end_step(p, dt, b, e); }
+    double end_step_drift2(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
+        return v.end_step_drift2(p, dt, b, e);
+    }
+};
+struct RangedOnlyChute {
+    ChuteBoundary chute;
+    [[nodiscard]] Domain domain() const noexcept { return chute.domain(); }
+    [[nodiscard]] Vec3 gravity() const noexcept { return chute.gravity(); }
+    [[nodiscard]] std::span<const Wall> walls() const noexcept { return chute.walls(); }
+    void wrap(ParticleData& p) const noexcept { chute.wrap(p); }
+    void wrap(ParticleData& p, std::size_t b, std::size_t e) const noexcept { chute.wrap(p, b, e); }
+};
+static_assert(DriftBoundIntegrator<RangedOnlyVerlet> && !PointwiseIntegrator<RangedOnlyVerlet>);
+static_assert(RangedBoundary<RangedOnlyChute> && !PointwiseBoundary<RangedOnlyChute>);
+using SeparateLoopsChute = Simulator<LinearSpringDashpot, VerletList, RangedOnlyChute, RangedOnlyVerlet>;
+} // namespace
+
+TEST_CASE("the fused per-grain begin and end passes give the separate loops' trajectory", "[determinism]") {
+    // The shared flowing state over three rebuilds: the default chute simulation (kick, drift,
+    // wrap, rebuild test, sums and body force in one loop per block; kick, check sums and the
+    // next drift's bound in another) against the same policies as separate ranged loops; on
+    // one thread (also with the begin pass ahead in the sweep) and on two.
+    auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+    for (const int threads : {1, 2}) {
+        for (const std::size_t ahead_from : {std::numeric_limits<std::size_t>::max(), std::size_t{0}}) {
+            if (threads == 2 && ahead_from == 0) continue;
+            INFO(threads << " threads, begin ahead from " << ahead_from);
+            SimulationOptions o;
+            o.time_step = 2e-5;
+            o.threads = threads;
+            o.begin_ahead_min_particles = ahead_from;
+            o.profile = true;
+            ChuteSimulation fused(setup.state.particles, ChuteBoundary(setup.length, setup.width, setup.angle),
+                                  setup.materials, o, VerletList());
+            SeparateLoopsChute separate(setup.state.particles,
+                                        RangedOnlyChute{ChuteBoundary(setup.length, setup.width, setup.angle)},
+                                        setup.materials, o, VerletList());
+            fused.run(400);
+            separate.run(400);
+            REQUIRE(fused.neighbours().rebuild_count() >= 3);
+            CHECK(fused.neighbours().rebuild_count() == separate.neighbours().rebuild_count());
+            CHECK(fused.profile().begun_ahead == separate.profile().begun_ahead);
+            if (ahead_from == 0) CHECK(fused.profile().begun_ahead > 300);
+            CHECK((fused.particles().x == separate.particles().x));
+            CHECK((fused.particles().y == separate.particles().y));
+            CHECK((fused.particles().vx == separate.particles().vx));
+            CHECK((fused.particles().vz == separate.particles().vz));
+            CHECK((fused.particles().wy == separate.particles().wy));
+            CHECK((fused.particles().fz == separate.particles().fz));
+            CHECK((fused.particles().tx == separate.particles().tx));
+            CHECK((fused.pairs().history() == separate.pairs().history()));
+            CHECK((fused.wall_history() == separate.wall_history()));
+        }
     }
 }
 

@@ -19,6 +19,14 @@ constexpr double sphere_mass(double radius, double density) noexcept {
     return 4.0 / 3.0 * std::numbers::pi * radius * radius * radius * density;
 }
 
+/// Raw pointers to the per-particle columns, for the per-grain functions of the policies that
+/// the simulator inlines into one loop over a block of particles (under `omp simd`, which
+/// asserts that iterations are independent). Valid until the columns are reallocated.
+struct ParticleColumns {
+    double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *fx, *fy, *fz, *tx, *ty, *tz;
+    const double *radius, *mass, *inv_mass, *inv_inertia;
+};
+
 struct ParticleData {
     // kinematics
     std::vector<double> x, y, z;      ///< position [D]
@@ -57,6 +65,12 @@ struct ParticleData {
         wx.push_back(omega.x); wy.push_back(omega.y); wz.push_back(omega.z);
         fx.push_back(0); fy.push_back(0); fz.push_back(0);
         tx.push_back(0); ty.push_back(0); tz.push_back(0);
+    }
+
+    [[nodiscard]] ParticleColumns columns() noexcept {
+        return {x.data(),  y.data(),  z.data(),  vx.data(),     vy.data(),   vz.data(),       wx.data(),
+                wy.data(), wz.data(), fx.data(), fy.data(),     fz.data(),   tx.data(),       ty.data(),
+                tz.data(), radius.data(), mass.data(), inv_mass.data(), inv_inertia.data()};
     }
 
     [[nodiscard]] Vec3 position(std::size_t i) const noexcept { return {x[i], y[i], z[i]}; }

@@ -1053,7 +1053,15 @@ private:
     /// End kick of particles [b, e) (one cache block) and, on a check step, their sums. With
     /// drift2 (begins_ahead), the largest squared drift of the next begin pass is gathered there.
     void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, double* drift2 = nullptr) noexcept {
-        if constexpr (RangedIntegrator<Integ>) {
+        if constexpr (fused_begin) {  // the end pass is fused where the begin pass is
+            if (check) {
+                if (drift2 != nullptr) *drift2 = std::max(*drift2, end_block_fused<true, true>(b, e, sums));
+                else end_block_fused<true, false>(b, e, sums);
+            } else {
+                if (drift2 != nullptr) *drift2 = std::max(*drift2, end_block_fused<false, true>(b, e, sums));
+                else end_block_fused<false, false>(b, e, sums);
+            }
+        } else if constexpr (RangedIntegrator<Integ>) {
             if constexpr (DriftBoundIntegrator<Integ>) {
                 if (drift2 != nullptr) *drift2 = std::max(*drift2, integrator_.end_step_drift2(p_, options_.time_step, b, e));
                 else integrator_.end_step(p_, options_.time_step, b, e);
@@ -1066,6 +1074,33 @@ private:
             }
         }
     }
+    /// The end pass as one loop over the grains of a block (with fused_begin): kick, check sums
+    /// and the next drift's bound while the grain is in registers. The same kick, so the same
+    /// trajectory; only the sums add in another order. With Check, adds the block's check sums;
+    /// with NextDrift, returns its largest squared next drift (else 0).
+    template <bool Check, bool NextDrift>
+    double end_block_fused(std::size_t b, std::size_t e, CheckSums& sums) noexcept {
+        const ParticleColumns c = p_.columns();
+        const Integ& integ = integrator_;
+        const double dt = options_.time_step;
+        double finite = 0.0, ke = 0.0, drift2 = 0.0;
+#pragma omp simd reduction(+ : finite, ke) reduction(max : drift2)
+        for (std::size_t i = b; i < e; ++i) {
+            integ.end_particle(c, i, dt);
+            if constexpr (Check) {
+                // a finiteness sum of the angular velocities and 2 x kinetic energy (a
+                // non-finite velocity makes the kinetic energy non-finite)
+                finite += c.wx[i] + c.wy[i] + c.wz[i];
+                ke += c.mass[i] * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
+            }
+            if constexpr (NextDrift) drift2 = std::max(drift2, integ.next_drift2(c, i, dt));
+        }
+        if constexpr (Check) {
+            sums.finite += finite;
+            sums.kinetic += ke;
+        }
+        return drift2;
+    }
 
     /// The begin pass of particles [s, f) (one cache block): kick, drift, wrap, the rebuild
     /// test (skipped once `moved`), position sums, body forces. Returns moved.
@@ -1073,7 +1108,11 @@ private:
     /// (every block measured; `moved` is left to the caller).
     bool begin_block(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
                      bool moved, double* max2 = nullptr) noexcept {
-        if constexpr (ranged_begin) {
+        if constexpr (fused_begin) {
+            const double block_max2 = begin_block_fused(s, f, dt, domain, sums);
+            if (max2 != nullptr) *max2 = std::max(*max2, block_max2);
+            else moved = moved || neighbours_.beyond_half_skin(block_max2);
+        } else if constexpr (ranged_begin) {
             integrator_.begin_step(p_, dt, s, f);
             boundary_.wrap(p_, s, f);
             if (max2 != nullptr) {  // only where begins_ahead
@@ -1085,6 +1124,59 @@ private:
             body_forces(s, f);  // the next force evaluation starts from m g (forces_seeded_)
         }
         return moved;
+    }
+    /// The begin pass runs as one loop over the grains of a block when every policy does its
+    /// part grain by grain: each grain is kicked, drifted, wrapped, measured against the
+    /// neighbour list's reference, summed and given its body force while in registers (the
+    /// separate loops read and wrote each column up to four times: 2x slower). The same
+    /// operations per grain as the separate loops, so the same trajectory; only the finiteness
+    /// sum adds in another order.
+    static constexpr bool fused_begin = ranged_begin && PointwiseIntegrator<Integ> && PointwiseBoundary<Bound> &&
+                                        PointwiseNeighbourSearch<Neighbours>;
+    /// The fused begin pass of grains [s, f) (fused_begin); returns their largest squared
+    /// displacement since the list was built (infinite without a reference).
+    double begin_block_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
+        const bool measured = neighbours_.has_reference(p_);
+        const double max2 = measured ? begin_block_fused<true>(s, f, dt, domain, sums)
+                                     : begin_block_fused<false>(s, f, dt, domain, sums);
+        return measured ? max2 : std::numeric_limits<double>::infinity();
+    }
+    template <bool Measured>
+    double begin_block_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
+        const ParticleColumns c = p_.columns();
+        const Vec3 g = boundary_.gravity();
+        const auto moved = neighbours_.displacements(domain);
+        const Integ& integ = integrator_;
+        const Bound& bound = boundary_;
+        constexpr double inf = std::numeric_limits<double>::infinity();
+        double max2 = 0.0, finite = 0.0;
+        // per axis, the smallest and largest centre coordinate (each wall's closest centre follows)
+        double lox = inf, loy = inf, loz = inf, hix = -inf, hiy = -inf, hiz = -inf;
+#pragma omp simd reduction(max : max2, hix, hiy, hiz) reduction(+ : finite) reduction(min : lox, loy, loz)
+        for (std::size_t i = s; i < f; ++i) {
+            integ.begin_particle(c, i, dt);
+            bound.wrap_particle(c, i);
+            const double x = c.x[i], y = c.y[i], z = c.z[i];
+            if constexpr (Measured) max2 = std::max(max2, moved(i, x, y, z));
+            finite += x + y + z;
+            lox = std::min(lox, x); loy = std::min(loy, y); loz = std::min(loz, z);
+            hix = std::max(hix, x); hiy = std::max(hiy, y); hiz = std::max(hiz, z);
+            // the next force evaluation starts from m g (forces_seeded_)
+            c.fx[i] = c.mass[i] * g.x; c.fy[i] = c.mass[i] * g.y; c.fz[i] = c.mass[i] * g.z;
+            c.tx[i] = 0.0; c.ty[i] = 0.0; c.tz[i] = 0.0;
+        }
+        sums.finite += finite;
+        // a wall's closest centre, min over i of dir (c_i - pos), is taken at the smallest c
+        // for dir > 0 and at the largest for dir < 0 (the rounded product is monotonic in c)
+        const auto walls = boundary_.walls();
+        const std::array<double, 3> lo{lox, loy, loz}, hi{hix, hiy, hiz};
+        for (std::size_t w = 0; w < walls.size(); ++w) {
+            const Wall& wall = walls[w];
+            const auto a = static_cast<std::size_t>(wall.axis);
+            const double extreme = wall.direction > 0.0 ? lo[a] : hi[a];
+            sums.closest[w] = std::min(sums.closest[w], wall.direction * (extreme - wall.position));
+        }
+        return max2;
     }
 
     /// The whole force pass (and, with end_step, the end of the step) over the chunks.

@@ -37,12 +37,13 @@ public:
     /// Positions move less than L per step, so one compare-and-add per side suffices.
     void wrap(ParticleData& p) const noexcept { wrap(p, 0, p.size()); }
     void wrap(ParticleData& p, std::size_t b, std::size_t e) const noexcept {
+        const ParticleColumns c = p.columns();
+        for (std::size_t i = b; i < e; ++i) wrap_particle(c, i);
+    }
+    void wrap_particle(const ParticleColumns& c, std::size_t i) const noexcept {
         const double L = length_;
-        double* x = p.x.data();
-        for (std::size_t i = b; i < e; ++i) {
-            x[i] += x[i] < 0.0 ? L : 0.0;
-            x[i] -= x[i] >= L ? L : 0.0;
-        }
+        c.x[i] += c.x[i] < 0.0 ? L : 0.0;
+        c.x[i] -= c.x[i] >= L ? L : 0.0;
     }
 
     [[nodiscard]] double length() const noexcept { return length_; }
@@ -70,11 +71,13 @@ public:
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return {}; }
     void wrap(ParticleData& p) const noexcept { wrap(p, 0, p.size()); }
     void wrap(ParticleData& p, std::size_t b, std::size_t e) const noexcept {
-        for (std::size_t i = b; i < e; ++i) {
-            p.x[i] -= l_.x * std::floor(p.x[i] / l_.x);
-            p.y[i] -= l_.y * std::floor(p.y[i] / l_.y);
-            p.z[i] -= l_.z * std::floor(p.z[i] / l_.z);
-        }
+        const ParticleColumns c = p.columns();
+        for (std::size_t i = b; i < e; ++i) wrap_particle(c, i);
+    }
+    void wrap_particle(const ParticleColumns& c, std::size_t i) const noexcept {
+        c.x[i] -= l_.x * std::floor(c.x[i] / l_.x);
+        c.y[i] -= l_.y * std::floor(c.y[i] / l_.y);
+        c.z[i] -= l_.z * std::floor(c.z[i] / l_.z);
     }
 
 private:
@@ -94,6 +97,7 @@ public:
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return {&floor_, 1}; }
     void wrap(ParticleData&) const noexcept {}
     void wrap(ParticleData&, std::size_t, std::size_t) const noexcept {}
+    void wrap_particle(const ParticleColumns&, std::size_t) const noexcept {}
 
 private:
     Vec3 g_;
@@ -103,5 +107,8 @@ private:
 static_assert(RangedBoundary<ChuteBoundary>);
 static_assert(RangedBoundary<PeriodicBox>);
 static_assert(RangedBoundary<FloorBoundary>);
+static_assert(PointwiseBoundary<ChuteBoundary>);
+static_assert(PointwiseBoundary<PeriodicBox>);
+static_assert(PointwiseBoundary<FloorBoundary>);
 
 } // namespace granular

@@ -37,4 +37,11 @@ concept RangedBoundary = Boundary<B> && requires(const B& cb, ParticleData& p, s
     cb.wrap(p, b, e);
 };
 
+/// A boundary that can also wrap grain i alone, wrap_particle(c, i), with the operations of
+/// its ranged wrap (for the simulator's fused per-grain loops); optional.
+template <class B>
+concept PointwiseBoundary = RangedBoundary<B> && requires(const B& cb, const ParticleColumns& c, std::size_t i) {
+    { cb.wrap_particle(c, i) } noexcept;
+};
+
 } // namespace granular

@@ -29,6 +29,19 @@ concept RangedIntegrator = Integrator<I> && requires(I& i, ParticleData& p, doub
     i.end_step(p, dt, b, e);
 };
 
+/// An integrator whose steps can also run grain by grain, with the operations of its ranged
+/// begin_step and end_step, inside loops of the simulator that do the rest of their pass on
+/// the grain while it is in registers (wrap, rebuild test, sums, body forces; check sums):
+/// begin_particle(c, i, dt), end_particle(c, i, dt), and next_drift2(c, i, dt), the squared
+/// displacement of grain i in the next begin_particle after end_particle; optional.
+template <class I>
+concept PointwiseIntegrator = RangedIntegrator<I> && requires(const I& i, const ParticleColumns& c, std::size_t k,
+                                                             double dt) {
+    { i.begin_particle(c, k, dt) } noexcept;
+    { i.end_particle(c, k, dt) } noexcept;
+    { i.next_drift2(c, k, dt) } noexcept -> std::same_as<double>;
+};
+
 /// An integrator whose ranged end_step can also tell how far the next begin_step will move
 /// the particles: end_step_drift2(p, dt, b, e) does end_step(p, dt, b, e) and returns the
 /// largest |x_next - x|^2 over [b, e) (up to the rounding of x_next). Lets the simulator
@@ -139,6 +152,38 @@ inline double kick_drift(ParticleData& p, double h, double dt, std::size_t b, st
 /// Velocity Verlet (kick-drift-kick), second order for conservative forces.
 struct VelocityVerlet {
     static constexpr int order = 2;
+    /// begin_step of grain i alone (kick by dt/2, drift by dt), for the simulator's fused
+    /// loops: the operations of the ranged begin_step, so the same bits.
+    static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        const double h = 0.5 * dt;
+        c.vx[i] += h * c.inv_mass[i] * c.fx[i];
+        c.vy[i] += h * c.inv_mass[i] * c.fy[i];
+        c.vz[i] += h * c.inv_mass[i] * c.fz[i];
+        c.wx[i] += h * c.inv_inertia[i] * c.tx[i];
+        c.wy[i] += h * c.inv_inertia[i] * c.ty[i];
+        c.wz[i] += h * c.inv_inertia[i] * c.tz[i];
+        c.x[i] += dt * c.vx[i];
+        c.y[i] += dt * c.vy[i];
+        c.z[i] += dt * c.vz[i];
+    }
+    /// end_step of grain i alone (kick by dt/2).
+    static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        const double h = 0.5 * dt;
+        c.vx[i] += h * c.inv_mass[i] * c.fx[i];
+        c.vy[i] += h * c.inv_mass[i] * c.fy[i];
+        c.vz[i] += h * c.inv_mass[i] * c.fz[i];
+        c.wx[i] += h * c.inv_inertia[i] * c.tx[i];
+        c.wy[i] += h * c.inv_inertia[i] * c.ty[i];
+        c.wz[i] += h * c.inv_inertia[i] * c.tz[i];
+    }
+    /// After end_particle: the squared drift of grain i in the next begin_particle with the
+    /// same force, |dt (v + dt/2 F/m)|^2 (up to rounding; end_step_drift2's quantity).
+    static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        const double h = 0.5 * dt;
+        const double nx = c.vx[i] + h * c.inv_mass[i] * c.fx[i], ny = c.vy[i] + h * c.inv_mass[i] * c.fy[i],
+                     nz = c.vz[i] + h * c.inv_mass[i] * c.fz[i];
+        return dt * dt * (nx * nx + ny * ny + nz * nz);
+    }
     void begin_step(ParticleData& p, double dt) const noexcept { begin_step(p, dt, 0, p.size()); }
     void end_step(ParticleData& p, double dt) const noexcept { end_step(p, dt, 0, p.size()); }
     void begin_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
@@ -156,6 +201,25 @@ struct VelocityVerlet {
 /// Symplectic (semi-implicit) Euler: x += dt v, then v += dt F(x)/m. First order.
 struct SymplecticEuler {
     static constexpr int order = 1;
+    /// begin_step of grain i alone (x += dt v), for the simulator's fused loops.
+    static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        c.x[i] += dt * c.vx[i];
+        c.y[i] += dt * c.vy[i];
+        c.z[i] += dt * c.vz[i];
+    }
+    /// end_step of grain i alone (kick by dt).
+    static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        c.vx[i] += dt * c.inv_mass[i] * c.fx[i];
+        c.vy[i] += dt * c.inv_mass[i] * c.fy[i];
+        c.vz[i] += dt * c.inv_mass[i] * c.fz[i];
+        c.wx[i] += dt * c.inv_inertia[i] * c.tx[i];
+        c.wy[i] += dt * c.inv_inertia[i] * c.ty[i];
+        c.wz[i] += dt * c.inv_inertia[i] * c.tz[i];
+    }
+    /// After end_particle: the squared drift of grain i in the next begin_particle, |dt v|^2.
+    static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        return dt * dt * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
+    }
     void begin_step(ParticleData& p, double dt) const noexcept { detail::drift(p, dt); }
     void end_step(ParticleData& p, double dt) const noexcept { detail::kick(p, dt); }
     void begin_step(ParticleData& p, double dt, std::size_t b, std::size_t e) const noexcept {
@@ -172,6 +236,8 @@ struct SymplecticEuler {
 };
 
 static_assert(DriftBoundIntegrator<VelocityVerlet>);
+static_assert(PointwiseIntegrator<VelocityVerlet>);
+static_assert(PointwiseIntegrator<SymplecticEuler>);
 static_assert(DriftBoundIntegrator<SymplecticEuler>);
 
 } // namespace granular

@@ -43,4 +43,14 @@ concept AheadNeighbourSearch =
         { cn.may_move_beyond_half_skin(x, x, cn.frame_shift(), d) } -> std::same_as<bool>;
     };
 
+/// An ahead neighbour search whose displacement measure can run grain by grain inside the
+/// simulator's fused begin pass: displacements(d)(i, x, y, z), valid while has_reference(p)
+/// (else every displacement counts as infinite); optional.
+template <class N>
+concept PointwiseNeighbourSearch =
+    AheadNeighbourSearch<N> && requires(const N& cn, const ParticleData& p, const Domain& d, std::size_t i, double x) {
+        { cn.has_reference(p) } -> std::same_as<bool>;
+        { cn.displacements(d)(i, x, x, x) } -> std::same_as<double>;
+    };
+
 } // namespace granular

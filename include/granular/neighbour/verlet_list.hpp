@@ -90,28 +90,46 @@ public:
         return beyond_half_skin(max_displacement2(p, d, b, e));
     }
 
+    /// What the rebuild test reads, for a loop that measures each grain's displacement while
+    /// the grain is in registers (the simulator's fused begin pass): (i, x, y, z) -> the squared
+    /// displacement of grain i, now at (x, y, z), since the build, frame shift removed.
+    struct Displacements {
+        const float *x0, *y0, *z0;
+        double ux, uy, uz;              ///< frame shift (0 on non-periodic axes)
+        double Lx, Ly, Lz, hx, hy, hz;  ///< periods and half periods (infinite on non-periodic axes)
+        [[nodiscard]] double operator()(std::size_t i, double x, double y, double z) const noexcept {
+            // minimum image on periodic axes; with an infinite period the difference stays
+            // as it is (no branch on the axis, so that the loops vectorise)
+            const double dx = wrapped_difference<true>(x - static_cast<double>(x0[i]) - ux, Lx, hx),
+                         dy = wrapped_difference<true>(y - static_cast<double>(y0[i]) - uy, Ly, hy),
+                         dz = wrapped_difference<true>(z - static_cast<double>(z0[i]) - uz, Lz, hz);
+            return dx * dx + dy * dy + dz * dz;
+        }
+    };
+    /// Is there a reference to measure from? (Not when the list is stale or was built for
+    /// another number of particles: then every displacement counts as infinite.)
+    [[nodiscard]] bool has_reference(const ParticleData& p) const noexcept { return !stale_ && p.size() == x0_.size(); }
+    /// The displacement measure of the rebuild test (valid while has_reference(p)).
+    [[nodiscard]] Displacements displacements(const Domain& d) const noexcept {
+        // positions on periodic axes are wrapped into one period, so |x - x0| < L
+        const auto L = d.periods();
+        constexpr double inf = std::numeric_limits<double>::infinity();
+        std::array<double, 3> period{inf, inf, inf};
+        for (int a = 0; a < 3; ++a)
+            if (d.periodic[a]) period[a] = L[a];
+        return {x0_.data(), y0_.data(), z0_.data(), shift_[0], shift_[1], shift_[2], period[0], period[1], period[2],
+                0.5 * period[0], 0.5 * period[1], 0.5 * period[2]};
+    }
     /// Largest squared displacement (frame shift removed) over [b, e) since the build, as the
     /// rebuild test computes it; infinite when the list is stale or built for other particles.
     [[nodiscard]] double max_displacement2(const ParticleData& p, const Domain& d, std::size_t b,
                                            std::size_t e) const noexcept {
-        if (stale_ || p.size() != x0_.size()) return std::numeric_limits<double>::infinity();
-        // positions on periodic axes are wrapped into one period, so |x - x0| < L
-        const auto L = d.periods();
-        const double hx = 0.5 * L[0], hy = 0.5 * L[1], hz = 0.5 * L[2];
+        if (!has_reference(p)) return std::numeric_limits<double>::infinity();
+        const Displacements moved = displacements(d);
         double max2 = 0.0;
         const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
-        const float *x0 = x0_.data(), *y0 = y0_.data(), *z0 = z0_.data();
-        const bool px = d.periodic[0], py = d.periodic[1], pz = d.periodic[2];
-        const double ux = shift_[0], uy = shift_[1], uz = shift_[2];  // 0 on non-periodic axes
 #pragma omp simd reduction(max : max2)
-        for (std::size_t i = b; i < e; ++i) {
-            double dx = x[i] - static_cast<double>(x0[i]) - ux, dy = y[i] - static_cast<double>(y0[i]) - uy,
-                   dz = z[i] - static_cast<double>(z0[i]) - uz;
-            if (px) dx = wrapped_difference<true>(dx, L[0], hx);
-            if (py) dy = wrapped_difference<true>(dy, L[1], hy);
-            if (pz) dz = wrapped_difference<true>(dz, L[2], hz);
-            max2 = std::max(max2, dx * dx + dy * dy + dz * dz);
-        }
+        for (std::size_t i = b; i < e; ++i) max2 = std::max(max2, moved(i, x[i], y[i], z[i]));
         return max2;
     }
     /// Does a largest squared displacement `max2` (max_displacement2 over all particles) call
@@ -203,5 +221,7 @@ private:
 };
 
 static_assert(RangedNeighbourSearch<VerletList>);
+static_assert(AheadNeighbourSearch<VerletList>);
+static_assert(PointwiseNeighbourSearch<VerletList>);
 
 } // namespace granular
