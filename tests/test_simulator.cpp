@@ -598,27 +598,34 @@ TEST_CASE("the begin pass run ahead in the force sweep changes nothing, across a
           "[determinism][threads]") {
     // Three copies of the shared state along x (27 501 grains, L = 60 > W = 40): the sort's
     // slowest axis is the periodic x, so the first rows read grains at the far end of the
-    // arrays, across the seam (the ahead begin does those first). Default options on one
-    // thread run the ahead begin here; against it: one thread without it, and two threads.
-    // Sorts and rebuilds fall inside the run (no ahead begin across them).
+    // arrays, across the seam (the ahead begin does those first). Default options run the
+    // ahead begin here, on one thread and on threads (each chunk ahead of its own rows, waiting
+    // for the next chunk's progress where its rows read it); against them: one and two threads
+    // without it. Sorts and rebuilds fall inside the run (no ahead begin across them).
     SimulationOptions o;
     o.time_step = 2e-5;
     o.sort_every = 150;
     o.profile = true;
     auto ahead = long_flowing_cell(3, o);
     REQUIRE(ahead.particles().size() >= o.begin_ahead_min_particles);
-    o.begin_ahead_min_particles = std::numeric_limits<std::size_t>::max();
-    auto separate = long_flowing_cell(3, o);
     o.threads = 2;
     auto threaded = long_flowing_cell(3, o);
-    ahead.run(320);
-    separate.run(320);
-    threaded.run(320);
+    o.threads = 3;
+    auto three = long_flowing_cell(3, o);
+    o.begin_ahead_min_particles = std::numeric_limits<std::size_t>::max();
+    o.threads = 1;
+    auto separate = long_flowing_cell(3, o);
+    o.threads = 2;
+    auto threaded_separate = long_flowing_cell(3, o);
+    for (auto* sim : {&ahead, &threaded, &three, &separate, &threaded_separate}) sim->run(320);
     REQUIRE(ahead.neighbours().rebuild_count() >= 3);
     CHECK(ahead.profile().begun_ahead > 250);
+    CHECK(threaded.profile().begun_ahead > 250);
+    CHECK(three.profile().begun_ahead > 250);
     CHECK(separate.profile().begun_ahead == 0);
-    CHECK(ahead.neighbours().rebuild_count() == separate.neighbours().rebuild_count());
-    for (const auto* b : {&separate, &threaded}) {
+    CHECK(threaded_separate.profile().begun_ahead == 0);
+    for (const auto* b : {&separate, &threaded, &three, &threaded_separate}) {
+        CHECK(ahead.neighbours().rebuild_count() == b->neighbours().rebuild_count());
         check_same_state(ahead, *b);
         CHECK((ahead.particles().vx == b->particles().vx));
         CHECK((ahead.particles().tz == b->particles().tz));
@@ -657,11 +664,10 @@ TEST_CASE("the fused per-grain begin and end passes give the separate loops' tra
     // The shared flowing state over three rebuilds: the default chute simulation (kick, drift,
     // wrap, rebuild test, sums and body force in one loop per block; kick, check sums and the
     // next drift's bound in another) against the same policies as separate ranged loops; on
-    // one thread (also with the begin pass ahead in the sweep) and on two.
+    // one thread and on two, each also with the begin pass ahead in the sweep.
     auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
     for (const int threads : {1, 2}) {
         for (const std::size_t ahead_from : {std::numeric_limits<std::size_t>::max(), std::size_t{0}}) {
-            if (threads == 2 && ahead_from == 0) continue;
             INFO(threads << " threads, begin ahead from " << ahead_from);
             SimulationOptions o;
             o.time_step = 2e-5;
@@ -694,25 +700,30 @@ TEST_CASE("the fused per-grain begin and end passes give the separate loops' tra
 
 TEST_CASE("a fault in a run with the begin pass ahead is reported at its own step", "[checks]") {
     // As for threads above: the failing step of run() and of single steps give the same
-    // message and the same state, with the ahead begin forced on (a settling bed).
+    // message and the same state, with the ahead begin forced on (a settling bed), on one
+    // thread and on two.
     const ChuteParameters c = testing::settling_bed(6, 8, 2);
     const MaterialTable m = testing::settling_materials();
-    SimulationOptions o{testing::settling_dt};
-    o.max_overlap_fraction = 0.001;
-    o.begin_ahead_min_particles = 0;
-    o.profile = true;
-    auto a = make_chute_simulation(c, m, o);
-    auto b = make_chute_simulation(c, m, o);
-    std::string in_run, stepwise;
-    try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
-    for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
-        try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+    for (const int threads : {1, 2}) {
+        INFO(threads << " threads");
+        SimulationOptions o{testing::settling_dt};
+        o.max_overlap_fraction = 0.001;
+        o.begin_ahead_min_particles = 0;
+        o.threads = threads;
+        o.profile = true;
+        auto a = make_chute_simulation(c, m, o);
+        auto b = make_chute_simulation(c, m, o);
+        std::string in_run, stepwise;
+        try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
+        for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
+            try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+        }
+        INFO(in_run);
+        REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
+        CHECK(a.profile().begun_ahead > 1000);  // the steps before the fault began ahead
+        CHECK(b.profile().begun_ahead == 0);    // single steps never do
+        CHECK(in_run == stepwise);
+        CHECK(a.step_count() == b.step_count());
+        check_same_state(a, b);
     }
-    INFO(in_run);
-    REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
-    CHECK(a.profile().begun_ahead > 1000);  // the steps before the fault began ahead
-    CHECK(b.profile().begun_ahead == 0);    // single steps never do
-    CHECK(in_run == stepwise);
-    CHECK(a.step_count() == b.step_count());
-    check_same_state(a, b);
 }

@@ -211,6 +211,8 @@ private:
         time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
         position_slot_ ^= 1u;  // the begin pass summed the new positions
         if (options_.profile) ++profile_.steps;
+        // the frame shift the begin pass just measured with (for the ahead decision)
+        if constexpr (begins_ahead) begin_shift_ = neighbours_.frame_shift();
         if constexpr (keeps_list<Neighbours>) neighbours_.keep(p_, domain);
         if (options_.profile) profile_.neighbour_check += profile_now() - t0;
     }
@@ -429,7 +431,8 @@ private:
             moved_.assign(T, 0);
             if (scratch_.size() < T) scratch_.resize(T);
             const Domain domain = boundary_.domain();
-            for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain); });
+            if constexpr (begins_ahead) begin_shift_ = neighbours_.frame_shift();
+            for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain, step_); });
             position_slot_ ^= 1u;
             moved_known_ = RangedNeighbourSearch<Neighbours>;
             forces_seeded_ = true;
@@ -441,26 +444,30 @@ private:
 
     /// The begin pass of chunk c, cache-blocked; records whether a particle moved beyond skin/2.
     /// Its position sums go to the slot after position_slot_ (flipped once every chunk began).
-    void begin_chunk(std::size_t c, double dt, const Domain& domain) noexcept {
+    /// `step`: the step this begin pass starts.
+    void begin_chunk(std::size_t c, double dt, const Domain& domain, std::size_t step) noexcept {
         if constexpr (ranged_begin) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             bool moved = false;
             PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
             reset_position_sums(sums);
-            // one chunk (begins_ahead): the largest displacement is kept for the ahead decision
+            // (begins_ahead) the largest displacement is kept for the ahead decision: on one
+            // chunk in begin_max2_ (with the frame shift), on several per chunk and step parity
+            // (the caller keeps the frame shift)
             double* max2 = nullptr;
             if constexpr (begins_ahead) {
                 if (chunk_.size() == 2) {
                     begin_max2_ = 0.0;
                     begin_shift_ = neighbours_.frame_shift();
                     max2 = &begin_max2_;
+                } else {
+                    max2 = &scratch_[c].begin_max2[step & 1u];
+                    *max2 = 0.0;
                 }
             }
             for (std::size_t s = b; s < e; s += block_size)
                 moved = begin_block(s, std::min(e, s + block_size), dt, domain, sums, moved, max2);
-            if constexpr (begins_ahead) {
-                if (max2 != nullptr) moved = neighbours_.beyond_half_skin(begin_max2_);
-            }
+            if constexpr (begins_ahead) moved = neighbours_.beyond_half_skin(*max2);
             moved_[c] = moved ? 1 : 0;
         }
     }
@@ -513,6 +520,11 @@ private:
         const Domain domain = boundary_.domain();
         const double t1 = profile_now();
         bool rebuilt = false;
+        // the frame shift the last begin pass measured with (for the ahead decision; the
+        // update below moves it on)
+        if constexpr (begins_ahead) {
+            if (!begin_ahead_) begin_shift_ = neighbours_.frame_shift();
+        }
         if (begin_ahead_) {
             rebuilt = false;
         } else if constexpr (RangedNeighbourSearch<Neighbours>) {
@@ -526,11 +538,10 @@ private:
         moved_known_ = false;
         if (rebuilt || !wall_lists_current_) build_wall_candidates();
         if constexpr (begins_ahead) {
-            if (begin_ahead_enabled() && (rebuilt || begin_need_.size() != (p_.size() + block_size - 1) / block_size))
-                build_begin_order();
             if (rebuilt) {  // the new list's reference is the current positions (frame shift reset)
                 begin_max2_ = 0.0;
                 begin_shift_ = neighbours_.frame_shift();
+                for (ChunkScratch& sc : scratch_) sc.begin_max2[step_ & 1u] = 0.0;
             }
         }
         touching_.resize(pairs_.size());
@@ -538,6 +549,11 @@ private:
             pair_chunk_.back() != pairs_.size())
             build_chunks();
         if (!pairs_.segmented_as(pair_chunk_)) pairs_.resegment(pair_chunk_);  // a segment of springs per chunk
+        if constexpr (begins_ahead) {
+            if ((begin_ahead_enabled() || threads_begin_ahead()) &&
+                (rebuilt || begin_order_chunks_ != chunk_ || begin_order_pairs_ != pairs_.size()))
+                build_begin_order();
+        }
         if (options_.profile) {
             const double t2 = profile_now();
             profile_.sort += t1 - t0;
@@ -673,36 +689,61 @@ private:
                                          AheadNeighbourSearch<Neighbours> && keeps_list<Neighbours>;
     /// The rows of the pair list that read a grain far before them (across a periodic seam when
     /// the seam's axis is the slowest of the sort) have their `second` from begin_tail_ on: the
-    /// ahead begin pass does those grains first. begin_need_[block]: the ahead begin must have
-    /// reached this particle before the block's rows run.
+    /// ahead begin pass does those grains first. Per chunk of the force pass, in cache blocks
+    /// from the chunk's start: begin_need_[begin_block_at_[c] + q], the grain the ahead begin
+    /// must have reached (in pair order, the tail aside) before the rows of chunk c's block q
+    /// run; reads_tail_[c]: chunk c's rows read tail grains of a later chunk.
     void build_begin_order() {
-        const std::size_t n = p_.size(), blocks = (n + block_size - 1) / block_size;
+        const std::size_t n = p_.size(), C = chunk_.size() - 1;
         const auto *first = pairs_.first.data(), *second = pairs_.second.data();
         constexpr std::size_t reach = 4 * block_size;  // beyond it a pair's `second` counts as far
         std::size_t tail = n;
         for (std::size_t k = 0; k < pairs_.size(); ++k)
             if (second[k] >= first[k] + reach) tail = std::min<std::size_t>(tail, second[k]);
-        begin_need_.assign(blocks, 0);
-        for (std::size_t k = 0; k < pairs_.size(); ++k)
-            if (second[k] < tail) {
-                std::size_t& need = begin_need_[first[k] / block_size];
-                need = std::max<std::size_t>(need, second[k] + 1u);
+        begin_block_at_.assign(C + 1, 0);
+        for (std::size_t c = 0; c < C; ++c)
+            begin_block_at_[c + 1] = begin_block_at_[c] + (chunk_[c + 1] - chunk_[c] + block_size - 1) / block_size;
+        begin_need_.assign(begin_block_at_[C], 0);
+        reads_tail_.assign(C, 0);
+        for (std::size_t c = 0; c < C; ++c) {
+            const std::size_t b = chunk_[c], e = chunk_[c + 1];
+            std::size_t* need = begin_need_.data() + begin_block_at_[c];
+            for (std::size_t k = pair_chunk_[c]; k < pair_chunk_[c + 1]; ++k) {
+                if (second[k] >= tail) {
+                    if (second[k] >= e) reads_tail_[c] = 1;
+                    continue;
+                }
+                std::size_t& q = need[(first[k] - b) / block_size];
+                q = std::max<std::size_t>(q, second[k] + 1u);
             }
-        std::size_t reached = 0;
-        for (std::size_t q = 0; q < blocks; ++q) {
-            reached = std::max({reached, begin_need_[q], std::min(n, (q + 1) * block_size)});
-            begin_need_[q] = reached;
+            std::size_t reached = b;
+            for (std::size_t q = 0; q < begin_block_at_[c + 1] - begin_block_at_[c]; ++q) {
+                reached = std::max({reached, need[q], std::min(e, b + (q + 1) * block_size)});
+                need[q] = reached;
+            }
         }
         begin_tail_ = tail;
+        begin_order_chunks_ = chunk_;
+        begin_order_pairs_ = pairs_.size();
+    }
+    /// Chunk c's grains from here on are in the tail (begun first by the ahead begin).
+    [[nodiscard]] std::size_t near_end(std::size_t c) const noexcept {
+        return std::clamp(begin_tail_, chunk_[c], chunk_[c + 1]);
     }
     /// The ahead begin pass is compiled (begins_ahead) and chosen (one thread, enough grains).
     [[nodiscard]] bool begin_ahead_enabled() const noexcept {
         return begins_ahead && options_.threads == 1 && p_.size() >= options_.begin_ahead_min_particles;
     }
+    /// On threads: the steps after the first of a parallel region may begin ahead in their
+    /// pair sweep, each chunk ahead of its own rows (compiled and enough grains).
+    [[nodiscard]] bool threads_begin_ahead() const noexcept {
+        return begins_ahead && options_.threads > 1 && p_.size() >= options_.begin_ahead_min_particles;
+    }
     /// May the step after this one begin ahead in its sweep, as far as sorting and the wall
     /// lists go? (The rebuild test is the displacement bound of the force pass.)
-    [[nodiscard]] bool next_step_may_begin_ahead() const noexcept {
-        const std::size_t next = step_ + 1;
+    [[nodiscard]] bool next_step_may_begin_ahead() const noexcept { return step_after_may_begin_ahead(step_); }
+    [[nodiscard]] bool step_after_may_begin_ahead(std::size_t step) const noexcept {
+        const std::size_t next = step + 1;
         if (options_.sort_every > 0 && next % options_.sort_every == 0 && next != last_sort_step_) return false;
         return wall_lists_current_;
     }
@@ -719,6 +760,11 @@ private:
         double excess = -std::numeric_limits<double>::infinity();
         double wall_excess = -std::numeric_limits<double>::infinity();
         CheckSums checks;
+        /// threads_begin_ahead: the chunk's largest squared displacement since the list was
+        /// built, measured by the begin pass of a step of that parity; the largest squared
+        /// next drift of its last end pass
+        std::array<double, 2> begin_max2{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+        double next_drift2 = 0.0;
         double busy = 0.0;   ///< seconds spent on this chunk since the chunks were built
         double model = 0.0;  ///< model cost of this chunk when built
     };
@@ -1004,7 +1050,7 @@ private:
     /// token and does the recorded ones. Each grain still gets its pair forces, walls and kick
     /// in the same order. The phase's times go to records (waiting included), walls and end.
     void post_pair_overlapped(std::size_t c, std::uint64_t token, bool end_step, bool check, double& records,
-                              double& walls, double& end) noexcept {
+                              double& walls, double& end, double* drift2 = nullptr) noexcept {
         const double a = wall_clock();
         if (c + 1 < chunk_.size() - 1) {
             add_pair_records(c + 1);
@@ -1020,7 +1066,7 @@ private:
             const double w1 = wall_clock();
             if (end_step)
                 for (std::size_t q = from; q < to; q += block_size)
-                    end_block(q, std::min(to, q + block_size), check, sc.checks);
+                    end_block(q, std::min(to, q + block_size), check, sc.checks, drift2);
             walls += w1 - w0;
             end += wall_clock() - w1;
         };
@@ -1039,11 +1085,76 @@ private:
     }
 
     /// integrator.end_step and the check sums for chunk c, cache-blocked.
-    void finish_chunk(std::size_t c, bool check) noexcept {
+    void finish_chunk(std::size_t c, bool check, double* drift2 = nullptr) noexcept {
         const std::size_t b = chunk_[c], e = chunk_[c + 1];
         CheckSums& sums = scratch_[c].checks;
         if (check) start_end_sums(sums);
-        for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums);
+        for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums, drift2);
+    }
+    /// threads_begin_ahead: the pairs of chunk c with the chunk's begin pass ahead of its rows,
+    /// by the thread that owns it (one chunk per thread). The chunk's tail grains first (rows of
+    /// earlier chunks read them across the seam), then each block just before the rows that read
+    /// it; the rows wait for the later chunks' progress where they read their grains. Each step
+    /// publishes its progress under `token`. The chunk's largest displacement goes to
+    /// begin_max2[parity]. Returns the seconds of the begin pass.
+    template <unsigned Periodic>
+    double pair_rows_begun_ahead(const PairView& v, std::size_t c, double dt, const Domain& domain,
+                                 std::uint64_t token, unsigned parity) noexcept {
+        const std::size_t C = chunk_.size() - 1;
+        const std::size_t b = chunk_[c], e = chunk_[c + 1], near = near_end(c), tail = e - near;
+        ChunkScratch& s = scratch_[c];
+        PositionSums& sums = s.checks.positions[position_slot_ ^ 1u];
+        reset_position_sums(sums);
+        double& max2 = s.begin_max2[parity];
+        max2 = 0.0;
+        double t_begin = 0.0;
+        auto begin_range = [&](std::size_t from, std::size_t to) {
+            const double t = wall_clock();
+            for (std::size_t q = from; q < to; q += block_size)
+                begin_block(q, std::min(to, q + block_size), dt, domain, sums, false, &max2);
+            t_begin += wall_clock() - t;
+        };
+        if (tail > 0) begin_range(near, e);
+        begun_in_[c].publish(token, tail);
+        if (reads_tail_[c])
+            for (std::size_t d = c + 1; d < C; ++d)
+                if (chunk_[d + 1] > begin_tail_) begun_in_[d].wait_for(token, chunk_[d + 1] - near_end(d));
+        s.local.clear();
+        s.remote.clear();
+        s.rows.clear();
+        s.contacts = 0;
+        s.excess = -std::numeric_limits<double>::infinity();
+        start_springs(s);
+        const auto* first = pairs_.first.data();
+        const std::size_t* need = begin_need_.data() + begin_block_at_[c];
+        std::size_t begun_to = b, waited_to = e, kb = pair_chunk_[c];
+        for (std::size_t q = 0, at = b; at < e; ++q, at += block_size) {
+            const std::size_t reach = need[q], own = std::min(reach, near);
+            if (own > begun_to) {
+                begin_range(begun_to, own);
+                begun_to = own;
+                begun_in_[c].publish(token, tail + (begun_to - b));
+            }
+            // the later chunks' grains these rows read (in their near parts: reach <= tail)
+            if (reach > waited_to) {
+                for (std::size_t d = c + 1; d < C && chunk_[d] < reach; ++d) {
+                    const std::size_t upto = std::min(reach, near_end(d));
+                    if (upto > chunk_[d]) begun_in_[d].wait_for(token, (chunk_[d + 1] - near_end(d)) + (upto - chunk_[d]));
+                }
+                waited_to = reach;
+            }
+            const std::size_t to = std::min(e, at + block_size);
+            const auto ke = static_cast<std::size_t>(
+                std::lower_bound(first + kb, first + pair_chunk_[c + 1], to) - first);
+            pair_rows<Periodic, true>(v, kb, ke, e, s, c);
+            kb = ke;
+        }
+        if (near > begun_to) {
+            begin_range(begun_to, near);
+            begun_in_[c].publish(token, tail + (near - b));
+        }
+        finish_springs(s, c);
+        return t_begin;
     }
     /// Reset the sums the end pass of a check step computes.
     void start_end_sums(CheckSums& sums) const {
@@ -1298,7 +1409,7 @@ private:
                                                                           domain);
                 }
                 begun_ = go_on && !begin_ahead_;
-                if (begun_) begin_chunk(0, dt, domain);
+                if (begun_) begin_chunk(0, dt, domain, step_ + 1);
             }
             if (prof) {
                 profile_.pairs += (t3 - t0) - t_walls - t_end - t_begin;
@@ -1317,68 +1428,149 @@ private:
             if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads))
                 profile_.thread_busy.resize(static_cast<std::size_t>(options_.threads), 0.0);
             const std::size_t first_step = step_;
+            // threads_begin_ahead: a step after the first of the region may run its begin pass
+            // inside its pair sweep (pair_rows_begun_ahead) when the step before bounded every
+            // grain's next displacement within the skin; the bound is judged by every thread
+            // from every chunk's measures, after the barrier that ends the step
+            const bool use_ahead = threads_begin_ahead();
+            if (use_ahead && begun_in_.size() != C) begun_in_.resize(C);
+            bool ahead_failed = false;  // a step began ahead with a grain beyond the limit (a bug)
+            double ahead_failed_max2 = 0.0;
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
                 bool step_seeded = seeded, step_check = check, step_begin_next = begin_next;
+                bool step_ahead = false;  // this step's begin pass runs in its pair sweep
                 for (std::size_t s = 0;; ++s) {
                     // every phase is timed: the chunks' busy times rebalance them at the next
                     // build, and thread 0's times are the profile (its timeline is the wall clock)
+                    const std::uint64_t token = first_token + s;
+                    const unsigned parity = static_cast<unsigned>((first_step + s) & 1u);
                     const double t0 = wall_clock();
-                    for (std::size_t c = tid; c < C; c += nt) {
+                    double t_ahead = 0.0;  // of which this step's begin pass (thread 0)
+                    if (step_ahead && nt == C) {
                         const double a = wall_clock();
-                        if (!step_seeded) body_forces(chunk_[c], chunk_[c + 1]);
-                        pair_rows<Periodic, true>(v, c);
-                        scratch_[c].busy += wall_clock() - a;
+                        t_ahead = pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity);
+                        scratch_[tid].busy += wall_clock() - a;
+                    } else {
+                        if (step_ahead) {  // a smaller team than chunks: every chunk begins first
+                            for (std::size_t c = tid; c < C; c += nt) {
+                                PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
+                                reset_position_sums(sums);
+                                double& max2 = scratch_[c].begin_max2[parity];
+                                max2 = 0.0;
+                                for (std::size_t q = chunk_[c]; q < chunk_[c + 1]; q += block_size)
+                                    begin_block(q, std::min(chunk_[c + 1], q + block_size), dt, domain, sums, false, &max2);
+                            }
+                            barrier.arrive_and_wait(nt);
+                        }
+                        for (std::size_t c = tid; c < C; c += nt) {
+                            const double a = wall_clock();
+                            if (!step_seeded) body_forces(chunk_[c], chunk_[c + 1]);
+                            pair_rows<Periodic, true>(v, c);
+                            scratch_[c].busy += wall_clock() - a;
+                        }
                     }
                     const double t1 = wall_clock();
                     barrier.arrive_and_wait(nt);
                     const double t2 = wall_clock();
                     double records = 0.0, walls = 0.0, end = 0.0;
-                    const std::uint64_t token = first_token + s;
+                    const bool bound_next = use_ahead && end_step && step_begin_next;
+                    double* drift2 = nullptr;
+                    if (bound_next)
+                        for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift2 = 0.0;
                     const bool overlap = nt == C && overlap_records_;
-                    if (overlap) post_pair_overlapped(tid, token, end_step, step_check, records, walls, end);
+                    if (overlap) {
+                        if (bound_next) drift2 = &scratch_[tid].next_drift2;
+                        post_pair_overlapped(tid, token, end_step, step_check, records, walls, end, drift2);
+                    }
                     for (std::size_t c = tid; !overlap && c < C; c += nt) {
                         const double a = wall_clock();
                         add_pair_records(c);
                         const double b = wall_clock();
                         wall_forces(c);
                         const double d = wall_clock();
-                        if (end_step) finish_chunk(c, step_check);
+                        if (end_step) finish_chunk(c, step_check, bound_next ? &scratch_[c].next_drift2 : nullptr);
                         const double e = wall_clock();
                         scratch_[c].busy += e - a;
                         records += b - a;
                         walls += d - b;
                         end += e - d;
                     }
+                    if (step_ahead && tid == 0) {
+                        // every chunk has begun: the step's positions are summed and the frame
+                        // estimate follows them (as continue_in_region does after a begin pass);
+                        // nobody reads either before the next barrier
+                        double max2 = 0.0;
+                        for (std::size_t c = 0; c < C; ++c) max2 = std::max(max2, scratch_[c].begin_max2[parity]);
+                        if constexpr (begins_ahead) {
+                            if (neighbours_.beyond_half_skin(max2)) {
+                                ahead_failed = true;
+                                ahead_failed_max2 = max2;
+                            }
+                            begin_shift_ = neighbours_.frame_shift();
+                        }
+                        position_slot_ ^= 1u;
+                        if constexpr (keeps_list<Neighbours>) neighbours_.keep(p_, domain);
+                    }
                     // the next step's begin pass, chunk by chunk, once every chunk passed its checks
                     const double t6 = wall_clock();
                     bool begin = end_step && step_begin_next;
-                    if (begin && step_check) {
+                    if (begin && (step_check || use_ahead)) {
                         // every thread judges, once every chunk's sums are in: the same sums
                         // reduced in the same order give the same verdict in every thread. A
                         // thread may then start its begin pass while another still reads the
-                        // sums: the begin pass writes the other slot of the position sums.
+                        // sums: the begin pass writes the other slot of the position sums (and of
+                        // the displacement measures).
                         barrier.arrive_and_wait(nt);
-                        begin = checks_pass();
+                        begin = !ahead_failed && (!step_check || checks_pass());
+                    }
+                    // the next step begins ahead in its sweep when no rebuild, sort or new wall
+                    // list can be due (the same decision in every thread, from the same values)
+                    bool next_ahead = false;
+                    if constexpr (begins_ahead) {
+                        if (begin && use_ahead && s < more && step_after_may_begin_ahead(first_step + s)) {
+                            double max2 = 0.0, next2 = 0.0;
+                            for (std::size_t c = 0; c < C; ++c) {
+                                max2 = std::max(max2, scratch_[c].begin_max2[parity]);
+                                next2 = std::max(next2, scratch_[c].next_drift2);
+                            }
+                            next_ahead = !neighbours_.may_move_beyond_half_skin(max2, std::sqrt(next2), begin_shift_, domain);
+                        }
                     }
                     const double t7 = wall_clock();
-                    if (begin)
+                    if (begin && !next_ahead) {
                         for (std::size_t c = tid; c < C; c += nt) {
                             const double a = wall_clock();
-                            begin_chunk(c, dt, domain);
+                            begin_chunk(c, dt, domain, first_step + s + 1);
                             scratch_[c].busy += wall_clock() - a;
                         }
+                    }
                     const double t8 = wall_clock();
                     if (prof) profile_.thread_busy[tid] += (t1 - t0) + (t6 - t2) + (t8 - t7);
                     if (tid == 0 && prof) {
-                        profile_.pairs += t1 - t0;
+                        profile_.pairs += t1 - t0 - t_ahead;
                         profile_.pair_wait += t2 - t1;
                         profile_.pair_records += records;
                         profile_.walls += walls;
                         profile_.end_pass += end;
                         profile_.end_wait += t7 - t6;
-                        profile_.begin_pass += t8 - t7;
+                        profile_.begin_pass += t8 - t7 + t_ahead;
+                        if (step_ahead) ++profile_.begun_ahead;
+                    }
+                    if (next_ahead) {  // on with the next step: no begin pass, no rebuild test here
+                        if (tid == 0) {
+                            if (check_step(first_step + s)) accept_checked_step();
+                            ++step_;
+                            time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
+                            if (prof) ++profile_.steps;
+                            ++continued;
+                        }
+                        step_seeded = true;
+                        step_ahead = true;
+                        step_check = check_step(first_step + s + 1);
+                        step_begin_next = s + 1 < more;
+                        continue;
                     }
                     // the same decision in every thread: begin, s and the step count are the
                     // same, and the rebuild flags are read after every chunk's begin pass
@@ -1397,10 +1589,16 @@ private:
                         ++continued;
                     }
                     step_seeded = true;
+                    step_ahead = false;
                     step_check = check_step(first_step + s + 1);
                     step_begin_next = s + 1 < more;
                 }
             }
+            if (ahead_failed)
+                throw std::logic_error(fmt::format(
+                    "granular internal error at step {}: a step began ahead of its force sweep although a grain had "
+                    "moved {:g} since the neighbour list was built (skin {:g}); please report",
+                    step_, std::sqrt(ahead_failed_max2), neighbours_.skin()));
             records_token_ += continued + 1;
             finish_force_pass();
             return continued;
@@ -1721,6 +1919,7 @@ private:
     std::vector<std::size_t> settled_from_;  ///< per chunk: its grains from here on wait for no record
     bool overlap_records_ = false;           ///< every chunk's waiting grains lie in its first half
     std::vector<StepFlag> records_in_;       ///< per chunk: its records are in (threaded pass)
+    std::vector<ProgressFlag> begun_in_;     ///< per chunk: how far its ahead begin pass is (threads_begin_ahead)
     std::uint64_t records_token_ = 0;        ///< tokens used by the threaded passes so far
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
@@ -1733,6 +1932,10 @@ private:
     bool begin_ahead_ = false;         ///< the next step's begin pass runs ahead in its force sweep (begins_ahead)
     std::vector<std::size_t> begin_need_;  ///< per cache block (build_begin_order)
     std::size_t begin_tail_ = 0;           ///< first grain begun before the others (build_begin_order)
+    std::vector<std::size_t> begin_block_at_;     ///< chunk c's blocks in begin_need_ (build_begin_order)
+    std::vector<std::uint8_t> reads_tail_;        ///< per chunk (build_begin_order)
+    std::vector<std::size_t> begin_order_chunks_;  ///< the chunks the order was built for
+    std::size_t begin_order_pairs_ = 0;           ///< the pair count it was built for
     /// the largest squared displacement at the last begin pass (one thread, begins_ahead), and
     /// the frame shift it was measured with
     double begin_max2_ = std::numeric_limits<double>::infinity();

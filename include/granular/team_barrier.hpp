@@ -73,4 +73,30 @@ private:
     alignas(64) std::atomic<std::uint64_t> token_{0};
 };
 
+/// Progress of one thread through a step's work, for the threads that wait on part of it:
+/// publish(token, count) after the first `count` items of the step with `token` are done;
+/// wait_for(token, count) until they are (or a later step's progress is published). Tokens
+/// increase from step to step; counts stay below 2^32.
+class ProgressFlag {
+public:
+    ProgressFlag() = default;
+    ProgressFlag(const ProgressFlag&) noexcept {}
+    ProgressFlag& operator=(const ProgressFlag&) noexcept { return *this; }
+    ~ProgressFlag() = default;
+
+    void publish(std::uint64_t token, std::uint64_t count) noexcept {
+        value_.store(token << 32 | count, std::memory_order_release);
+    }
+    void wait_for(std::uint64_t token, std::uint64_t count) const noexcept {
+        const std::uint64_t wanted = token << 32 | count;
+        for (int k = 0; value_.load(std::memory_order_acquire) < wanted; ++k) {
+            if (k < TeamBarrier::spin_limit) spin_pause();
+            else std::this_thread::yield();
+        }
+    }
+
+private:
+    alignas(64) std::atomic<std::uint64_t> value_{0};
+};
+
 } // namespace granular
