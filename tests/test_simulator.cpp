@@ -277,7 +277,7 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
     // pass: records for those grains, direct additions for the others) must give the serial
     // pass's bits.
     // On one thread, also with the begin pass run ahead inside the force sweep (forced on for
-    // this state, below the default size for it).
+    // this state, below the default size for it); on threads it runs ahead by default.
     const auto run = [](int threads, std::size_t begin_ahead_from = SimulationOptions{}.begin_ahead_min_particles) {
         auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
         SimulationOptions o;
@@ -297,10 +297,9 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
     for (const int threads : {1, 2, 3}) {
         INFO(threads << " threads");
         const auto b = threads == 1 ? run(1, 0) : run(threads);
-        if (threads == 1) {
-            CHECK(b.profile().begun_ahead > 300);  // most steps
-            CHECK(b.neighbours().rebuild_count() == a.neighbours().rebuild_count());
-        }
+        // one thread: forced on; threads: by default, in most steps
+        CHECK(b.profile().begun_ahead > 300);
+        CHECK(b.neighbours().rebuild_count() == a.neighbours().rebuild_count());
         CHECK((a.particles().x == b.particles().x));  // (( )): no dump of the arrays
         CHECK((a.particles().z == b.particles().z));
         CHECK((a.particles().vx == b.particles().vx));
@@ -612,7 +611,7 @@ TEST_CASE("the begin pass run ahead in the force sweep changes nothing, across a
     auto threaded = long_flowing_cell(3, o);
     o.threads = 3;
     auto three = long_flowing_cell(3, o);
-    o.begin_ahead_min_particles = std::numeric_limits<std::size_t>::max();
+    o.begin_ahead_min_particles = o.threads_begin_ahead_min_particles = std::numeric_limits<std::size_t>::max();
     o.threads = 1;
     auto separate = long_flowing_cell(3, o);
     o.threads = 2;
@@ -672,7 +671,7 @@ TEST_CASE("the fused per-grain begin and end passes give the separate loops' tra
             SimulationOptions o;
             o.time_step = 2e-5;
             o.threads = threads;
-            o.begin_ahead_min_particles = ahead_from;
+            o.begin_ahead_min_particles = o.threads_begin_ahead_min_particles = ahead_from;
             o.profile = true;
             ChuteSimulation fused(setup.state.particles, ChuteBoundary(setup.length, setup.width, setup.angle),
                                   setup.materials, o, VerletList());

@@ -78,6 +78,13 @@ struct SimulationOptions {
     /// 3.7e4, 0.95-1.02x at 9 167 (where the state nearly fits the 2 MB L2 cache). The
     /// trajectory does not depend on it.
     std::size_t begin_ahead_min_particles = 16384;
+    /// On threads, the same from this many grains: the steps after the first of a parallel
+    /// region run their begin pass inside their pair sweep, each chunk ahead of its own rows,
+    /// when the step before has bounded every grain's next displacement (two sweeps and two
+    /// barriers per check step instead of three and three). On two threads of the Intel VM:
+    /// 1.01-1.12x at 9 167 grains, 1.16-1.20x at 3.7e4, 1.13-1.15x at 1.5e5, 1.05-1.27x at
+    /// 5.9e5 (docs/performance.md). The trajectory does not depend on it.
+    std::size_t threads_begin_ahead_min_particles = 0;
 };
 
 /// Wall-clock seconds per phase of the step, summed over `steps` steps. With threads, the
@@ -737,7 +744,7 @@ private:
     /// On threads: the steps after the first of a parallel region may begin ahead in their
     /// pair sweep, each chunk ahead of its own rows (compiled and enough grains).
     [[nodiscard]] bool threads_begin_ahead() const noexcept {
-        return begins_ahead && options_.threads > 1 && p_.size() >= options_.begin_ahead_min_particles;
+        return begins_ahead && options_.threads > 1 && p_.size() >= options_.threads_begin_ahead_min_particles;
     }
     /// May the step after this one begin ahead in its sweep, as far as sorting and the wall
     /// lists go? (The rebuild test is the displacement bound of the force pass.)
