@@ -147,6 +147,21 @@ inline double kick_drift(ParticleData& p, double h, double dt, std::size_t b, st
                                                p.tx.data() + b, p.ty.data() + b, p.tz.data() + b,
                                                p.inv_mass.data() + b, p.inv_inertia.data() + b, h, dt, e - b);
 }
+/// v += h F / m and w += h T / I for grain i alone (the per-grain forms below).
+inline void kick_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
+    c.vx[i] += h * c.inv_mass[i] * c.fx[i];
+    c.vy[i] += h * c.inv_mass[i] * c.fy[i];
+    c.vz[i] += h * c.inv_mass[i] * c.fz[i];
+    c.wx[i] += h * c.inv_inertia[i] * c.tx[i];
+    c.wy[i] += h * c.inv_inertia[i] * c.ty[i];
+    c.wz[i] += h * c.inv_inertia[i] * c.tz[i];
+}
+/// x += h v for grain i alone.
+inline void drift_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
+    c.x[i] += h * c.vx[i];
+    c.y[i] += h * c.vy[i];
+    c.z[i] += h * c.vz[i];
+}
 } // namespace detail
 
 /// Velocity Verlet (kick-drift-kick), second order for conservative forces.
@@ -155,26 +170,12 @@ struct VelocityVerlet {
     /// begin_step of grain i alone (kick by dt/2, drift by dt), for the simulator's fused
     /// loops: the operations of the ranged begin_step, so the same bits.
     static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
-        const double h = 0.5 * dt;
-        c.vx[i] += h * c.inv_mass[i] * c.fx[i];
-        c.vy[i] += h * c.inv_mass[i] * c.fy[i];
-        c.vz[i] += h * c.inv_mass[i] * c.fz[i];
-        c.wx[i] += h * c.inv_inertia[i] * c.tx[i];
-        c.wy[i] += h * c.inv_inertia[i] * c.ty[i];
-        c.wz[i] += h * c.inv_inertia[i] * c.tz[i];
-        c.x[i] += dt * c.vx[i];
-        c.y[i] += dt * c.vy[i];
-        c.z[i] += dt * c.vz[i];
+        detail::kick_particle(c, i, 0.5 * dt);
+        detail::drift_particle(c, i, dt);
     }
     /// end_step of grain i alone (kick by dt/2).
     static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
-        const double h = 0.5 * dt;
-        c.vx[i] += h * c.inv_mass[i] * c.fx[i];
-        c.vy[i] += h * c.inv_mass[i] * c.fy[i];
-        c.vz[i] += h * c.inv_mass[i] * c.fz[i];
-        c.wx[i] += h * c.inv_inertia[i] * c.tx[i];
-        c.wy[i] += h * c.inv_inertia[i] * c.ty[i];
-        c.wz[i] += h * c.inv_inertia[i] * c.tz[i];
+        detail::kick_particle(c, i, 0.5 * dt);
     }
     /// After end_particle: the squared drift of grain i in the next begin_particle with the
     /// same force, |dt (v + dt/2 F/m)|^2 (up to rounding; end_step_drift2's quantity).
@@ -203,18 +204,11 @@ struct SymplecticEuler {
     static constexpr int order = 1;
     /// begin_step of grain i alone (x += dt v), for the simulator's fused loops.
     static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
-        c.x[i] += dt * c.vx[i];
-        c.y[i] += dt * c.vy[i];
-        c.z[i] += dt * c.vz[i];
+        detail::drift_particle(c, i, dt);
     }
     /// end_step of grain i alone (kick by dt).
     static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
-        c.vx[i] += dt * c.inv_mass[i] * c.fx[i];
-        c.vy[i] += dt * c.inv_mass[i] * c.fy[i];
-        c.vz[i] += dt * c.inv_mass[i] * c.fz[i];
-        c.wx[i] += dt * c.inv_inertia[i] * c.tx[i];
-        c.wy[i] += dt * c.inv_inertia[i] * c.ty[i];
-        c.wz[i] += dt * c.inv_inertia[i] * c.tz[i];
+        detail::kick_particle(c, i, dt);
     }
     /// After end_particle: the squared drift of grain i in the next begin_particle, |dt v|^2.
     static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
