@@ -22,6 +22,12 @@ foreach(src IN LISTS granular_test_sources)
   catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
 endforeach()
 
+# The threaded pass with a team smaller than its chunks (OMP_THREAD_LIMIT=1: one thread does
+# every chunk, and a step that begins ahead begins every chunk before the pairs): the thread
+# tests must give the same bits.
+add_test(NAME "test_simulator:[threads] with OMP_THREAD_LIMIT=1" COMMAND test_simulator "[threads]")
+set_tests_properties("test_simulator:[threads] with OMP_THREAD_LIMIT=1" PROPERTIES ENVIRONMENT OMP_THREAD_LIMIT=1 TIMEOUT 600)
+
 # The CMake package: install into a scratch prefix, then build a consumer with find_package,
 # and another with add_subdirectory. The consumer includes only <granular/chute.hpp>.
 set(pkg_dir ${CMAKE_CURRENT_BINARY_DIR}/package_test)
