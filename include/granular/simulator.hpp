@@ -438,7 +438,6 @@ private:
             moved_.assign(T, 0);
             if (scratch_.size() < T) scratch_.resize(T);
             const Domain domain = boundary_.domain();
-            if constexpr (begins_ahead) begin_shift_ = neighbours_.frame_shift();
             for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain, step_); });
             position_slot_ ^= 1u;
             moved_known_ = RangedNeighbourSearch<Neighbours>;
@@ -459,13 +458,12 @@ private:
             PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
             reset_position_sums(sums);
             // (begins_ahead) the largest displacement is kept for the ahead decision: on one
-            // chunk in begin_max2_ (with the frame shift), on several per chunk and step parity
-            // (the caller keeps the frame shift)
+            // chunk in begin_max2_, on several per chunk and step parity (the frame shift it
+            // was measured with is saved before the next keep: compute_forces)
             double* max2 = nullptr;
             if constexpr (begins_ahead) {
                 if (chunk_.size() == 2) {
                     begin_max2_ = 0.0;
-                    begin_shift_ = neighbours_.frame_shift();
                     max2 = &begin_max2_;
                 } else {
                     max2 = &scratch_[c].begin_max2[step & 1u];
@@ -1098,6 +1096,13 @@ private:
         if (check) start_end_sums(sums);
         for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums, drift2);
     }
+    /// The ahead begin pass of grains [from, to), in cache blocks: its positions summed into
+    /// `sums`, its largest squared displacement into `max2`.
+    void begin_blocks_ahead(std::size_t from, std::size_t to, double dt, const Domain& domain, PositionSums& sums,
+                            double& max2) noexcept {
+        for (std::size_t q = from; q < to; q += block_size)
+            begin_block(q, std::min(to, q + block_size), dt, domain, sums, false, &max2);
+    }
     /// threads_begin_ahead: the pairs of chunk c with the chunk's begin pass ahead of its rows,
     /// by the thread that owns it (one chunk per thread). The chunk's tail grains first (rows of
     /// earlier chunks read them across the seam), then each block just before the rows that read
@@ -1117,8 +1122,7 @@ private:
         double t_begin = 0.0;
         auto begin_range = [&](std::size_t from, std::size_t to) {
             const double t = wall_clock();
-            for (std::size_t q = from; q < to; q += block_size)
-                begin_block(q, std::min(to, q + block_size), dt, domain, sums, false, &max2);
+            begin_blocks_ahead(from, to, dt, domain, sums, max2);
             t_begin += wall_clock() - t;
         };
         if (tail > 0) begin_range(near, e);
@@ -1346,8 +1350,7 @@ private:
             // the ahead begin pass of grains [from, to), in cache blocks, displacements measured
             auto begin_ahead_range = [&](std::size_t from, std::size_t to) {
                 const double tb = profile_now();
-                for (std::size_t q = from; q < to; q += block_size)
-                    begin_block(q, std::min(to, q + block_size), dt, domain, next_positions, false, &begin_max2_);
+                begin_blocks_ahead(from, to, dt, domain, next_positions, begin_max2_);
                 t_begin += profile_now() - tb;
             };
             std::size_t begun_to = 0;  // the ahead begin has done [0, begun_to) and [tail, n)
@@ -1466,8 +1469,7 @@ private:
                                 reset_position_sums(sums);
                                 double& max2 = scratch_[c].begin_max2[parity];
                                 max2 = 0.0;
-                                for (std::size_t q = chunk_[c]; q < chunk_[c + 1]; q += block_size)
-                                    begin_block(q, std::min(chunk_[c + 1], q + block_size), dt, domain, sums, false, &max2);
+                                begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, sums, max2);
                             }
                             barrier.arrive_and_wait(nt);
                         }
