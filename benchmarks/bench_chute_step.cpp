@@ -1,8 +1,12 @@
 // Whole-step throughput on a flowing chute state (issue 5 interface):
-//   bench_chute_step --state FILE --steps N --threads T --dt DT
+//   bench_chute_step --state FILE --steps N --threads T --dt DT [--length-factor F]
 // loads the state, takes the contact law parameters and geometry from its header, runs N
-// steps and prints timings; the last line is "particle-steps/s: <number>".
+// steps and prints timings; the last line is "particle-steps/s: <number>". With
+// --length-factor the cell is cut or repeated along the flow to F times its length (at the
+// same hold-up), e.g. 0.5 for about as many grains as one thread's chunk of a 2-thread run.
 #include <chrono>
+#include <cmath>
+#include <stdexcept>
 #include <cstdio>
 #include <string>
 
@@ -11,6 +15,8 @@
 
 #include <granular/bench_state.hpp>
 #include <granular/observables.hpp>
+
+#include "chute_cell.hpp"
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -21,15 +27,23 @@ struct BenchOptions {
     std::string state;
     std::size_t steps;
     int threads;
-    double dt, skin;
+    double dt, skin, length_factor;
     int check_every;
     bool profile, report;
 };
 
 template <class Simulation>
 void run_benchmark(const BenchOptions& opt) {
-    const auto& [state, steps, threads, dt, skin, check_every, profile, report] = opt;
-        auto setup = granular::setup_from_state_file(state);
+    const auto& [state, steps, threads, dt, skin, length_factor, check_every, profile, report] = opt;
+    auto setup = granular::setup_from_state_file(state);
+    if (length_factor > 1.0 && length_factor != std::round(length_factor))
+        throw std::invalid_argument(fmt::format(
+            "--length-factor = {} is not allowed: a longer cell is whole copies, so use a factor < 1 or a whole number",
+            length_factor));
+    if (length_factor != 1.0) {
+        setup.state.particles = granular::bench::resize_cell(setup.state.particles, setup.length, length_factor);
+        setup.length *= length_factor;
+    }
     const std::size_t n = setup.state.particles.size();
     Simulation sim(std::move(setup.state.particles),
                                   granular::ChuteBoundary(setup.length, setup.width, setup.angle), setup.materials,
@@ -86,6 +100,8 @@ void run_benchmark(const BenchOptions& opt) {
         if (!q.thread_busy.empty()) {
             fmt::print("busy time per thread in the threaded force pass (us per step):");
             for (const double t : q.thread_busy) fmt::print(" {:.2f}", t * per);
+            fmt::print("\nwaiting per thread (barriers, other chunks' progress; us per step):");
+            for (const double t : q.thread_wait) fmt::print(" {:.2f}", t * per);
             fmt::print("\n");
         }
     }
@@ -100,7 +116,7 @@ int main(int argc, char** argv) {
     std::string state = std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt";
     std::size_t steps = 2000;
     int threads = 1;
-    double dt = 2e-5, skin = granular::default_verlet_skin;
+    double dt = 2e-5, skin = granular::default_verlet_skin, length_factor = 1.0;
     bool profile = false, report = false;
     int check_every = granular::SimulationOptions{}.check_every;
     std::string law = "paper";
@@ -109,6 +125,9 @@ int main(int argc, char** argv) {
     app.add_option("--threads", threads, "OpenMP threads")->check(CLI::PositiveNumber);
     app.add_option("--dt", dt, "time step [sqrt(D/g)]")->check(CLI::PositiveNumber);
     app.add_option("--skin", skin, "Verlet skin [D]")->check(CLI::PositiveNumber);
+    app.add_option("--length-factor", length_factor,
+                   "cut or repeat the cell along the flow to this times its length, at the same hold-up")
+        ->check(CLI::Range(0.05, 1000.0));
     app.add_option("--check-every", check_every, "run-time checks every this many steps (0: never)")
         ->check(CLI::Range(0, 1000000000));
     app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");
@@ -126,7 +145,7 @@ int main(int argc, char** argv) {
     if (threads != 1) fmt::print(stderr, "warning: built without OpenMP, running on 1 thread\n");
 #endif
     try {
-        const BenchOptions opt{state, steps, threads, dt, skin, check_every, profile, report};
+        const BenchOptions opt{state, steps, threads, dt, skin, length_factor, check_every, profile, report};
         if (law == "paper") run_benchmark<granular::ChuteSimulation>(opt);
         else run_benchmark<granular::Simulator<granular::LammpsHookeHistory, granular::VerletList, granular::ChuteBoundary>>(opt);
     } catch (const std::exception& e) {

@@ -106,6 +106,10 @@ struct StepProfile {
     /// threads: each thread's busy time in the threaded force pass (pairs, records, walls, end
     /// and fused begin passes; without the waits), to see the load balance
     std::vector<double> thread_busy;
+    /// threads: each thread's time waiting for the others in the threaded force pass (at the
+    /// barriers, for another chunk's begin pass or pair phase); with thread_busy, the rest of
+    /// the step is serial work (rebuilds, sorts) and the team's start
+    std::vector<double> thread_wait;
     std::size_t steps = 0, rebuilds = 0;
     std::size_t begun_ahead = 0;  ///< steps whose begin pass ran ahead inside their force sweep
     [[nodiscard]] double total() const noexcept {
@@ -770,7 +774,11 @@ private:
         /// next drift of its last end pass
         std::array<double, 2> begin_max2{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
         double next_drift2 = 0.0;
-        double busy = 0.0;   ///< seconds spent on this chunk since the chunks were built
+        double busy = 0.0;   ///< seconds spent on this chunk since the chunks were built (waits excluded)
+        /// of which in the pair phase (body forces, pairs, an ahead begin pass), the phase the
+        /// chunks are balanced on: the barrier after it makes its imbalance a loss of its own
+        double pair_busy = 0.0;
+        double progress_wait = 0.0;  ///< seconds its thread waited for other chunks' begin pass or pair phase
         double model = 0.0;  ///< model cost of this chunk when built
     };
 
@@ -798,7 +806,7 @@ private:
             if (chunk_share_.size() != C) chunk_share_.assign(C, 1.0 / static_cast<double>(C));
             if (chunk_times_valid_ && old_chunk.size() == C + 1 && old_chunk.back() == n) {
                 std::vector<double> model(C), busy(C);
-                for (std::size_t c = 0; c < C; ++c) { model[c] = scratch_[c].model; busy[c] = scratch_[c].busy; }
+                for (std::size_t c = 0; c < C; ++c) { model[c] = scratch_[c].model; busy[c] = scratch_[c].pair_busy; }
                 rebalance_shares(chunk_share_, model, busy);
             }
             // chunk c ends at the first row boundary where the cost reaches the shares of 0 .. c
@@ -813,7 +821,7 @@ private:
             // model cost of each new chunk, for the next correction
             for (std::size_t q = 0; q < C; ++q) {
                 scratch_[q].model = static_cast<double>(cost[chunk_[q + 1]] - cost[chunk_[q]]);
-                scratch_[q].busy = 0.0;
+                scratch_[q].busy = scratch_[q].pair_busy = 0.0;
             }
             chunk_times_valid_ = true;
             for (std::size_t q = 1; q < C; ++q)
@@ -863,9 +871,9 @@ private:
                 if (second[k] >= chunk_[c + 1]) waits_for_records_[second[k]] = 1;
         // settled_from_[c]: chunk c's grains from here on wait for no record. The grains that
         // wait are those near the chunk's start, and, when a periodic axis is the slowest of
-        // the sort, those across its seam, near the end of the last chunk; the post-pair pass
-        // overlaps the next chunk's records with a thread's own kicks only when every chunk's
-        // waiting grains lie in its first half (overlap_records_)
+        // the sort, those across its seam, near the end of the last chunk; the thread before
+        // finishes the next chunk's waiting grains in the post-pair pass only when every
+        // chunk's waiting grains lie in its first half (overlap_records_)
         settled_from_.assign(C, 0);
         overlap_records_ = true;
         for (std::size_t c = 0; c < C; ++c) {
@@ -875,7 +883,6 @@ private:
             settled_from_[c] = from;
             overlap_records_ = overlap_records_ && 2 * (from - chunk_[c]) <= chunk_[c + 1] - chunk_[c];
         }
-        if (records_in_.size() != C) records_in_.resize(C);
         waits_marked_ = true;
     }
 
@@ -1048,20 +1055,21 @@ private:
         }
     }
 
-    /// The post-pair phase of chunk c when each thread owns one chunk and overlap_records_:
-    /// this thread adds the next chunk's records (the grains reached from earlier chunks; chunk 0
-    /// has none, and the thread before adds them for the others) and publishes `token`;
-    /// meanwhile the next thread adds the walls and kicks its settled grains, then waits for its
-    /// token and does the recorded ones. Each grain still gets its pair forces, walls and kick
-    /// in the same order. The phase's times go to records (waiting included), walls and end.
+    /// The post-pair phase of chunk c when each thread owns one chunk and overlap_records_,
+    /// with no barrier after the pair phase: this thread adds the walls and kicks its own
+    /// settled grains (their forces are complete once its own pair phase is), then finishes
+    /// the next chunk's waiting grains (those reached from earlier chunks; chunk 0 has none,
+    /// and the thread before finishes them for the others) once the pair phases whose records
+    /// they take are done: their records, walls and kick, while their force columns are in
+    /// its cache. (When the next thread kicked them itself, after a signal that their records
+    /// were in, their force lines came from the other core: 12 ns per grain against 2.5 for
+    /// its settled grains on the development VM, on the phase's critical path.) Each grain
+    /// still gets its pair forces, walls and kick in the same order; only the check sums of
+    /// the waiting grains are added in this chunk's. The phase's times go to records, walls
+    /// and end; its wait for the pair phases to the chunk's progress_wait.
     void post_pair_overlapped(std::size_t c, std::uint64_t token, bool end_step, bool check, double& records,
                               double& walls, double& end, double* drift2 = nullptr) noexcept {
-        const double a = wall_clock();
-        if (c + 1 < chunk_.size() - 1) {
-            add_pair_records(c + 1);
-            records_in_[c + 1].publish(token);
-        }
-        const double b = wall_clock();
+        const double a = wall_clock(), waited = scratch_[c].progress_wait;
         ChunkScratch& sc = scratch_[c];
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
@@ -1075,18 +1083,29 @@ private:
             walls += w1 - w0;
             end += wall_clock() - w1;
         };
-        const std::size_t lo = chunk_[c], mid = settled_from_[c], hi = chunk_[c + 1];
         if (end_step && check) start_end_sums(sc.checks);
-        walls_and_end(mid, hi);  // the settled grains first
-        const double e = wall_clock();
-        if (mid > lo) records_in_[c].wait_for(token);
-        const double f = wall_clock();
-        walls_and_end(lo, mid);  // the recorded ones once their records are in
-        const double h = wall_clock();
+        walls_and_end(settled_from_[c], chunk_[c + 1]);
+        if (c + 1 < chunk_.size() - 1) {
+            // the records of chunk c + 1 come from its own pair phase and from earlier chunks'
+            wait_for_pairs(0, c + 2, c, token);
+            const double r = wall_clock();
+            add_pair_records(c + 1);
+            records += wall_clock() - r;
+            walls_and_end(chunk_[c + 1], settled_from_[c + 1]);
+        }
         sc.wall_contacts = contacts;
         sc.wall_excess = excess;
-        sc.busy += (h - a) - (f - e);
-        records += (b - a) + (f - e);
+        sc.busy += (wall_clock() - a) - (sc.progress_wait - waited);
+    }
+    /// Wait until the pair phases of chunks [from, to) but `own` are done in the step with
+    /// `token` (the overlapped post-pair phase); the waiting time goes to chunk own's progress_wait.
+    void wait_for_pairs(std::size_t from, std::size_t to, std::size_t own, std::uint64_t token) noexcept {
+        for (std::size_t d = from; d < to; ++d) {
+            if (d == own || pairs_done_[d].reached(token, 1)) continue;
+            const double t = wall_clock();
+            pairs_done_[d].wait_for(token, 1);
+            scratch_[own].progress_wait += wall_clock() - t;
+        }
     }
 
     /// integrator.end_step and the check sums for chunk c, cache-blocked.
@@ -1120,6 +1139,13 @@ private:
         double& max2 = s.begin_max2[parity];
         max2 = 0.0;
         double t_begin = 0.0;
+        // a wait for another chunk's progress, timed only when it would block
+        auto wait_for = [&](std::size_t d, std::uint64_t count) {
+            if (begun_in_[d].reached(token, count)) return;
+            const double t = wall_clock();
+            begun_in_[d].wait_for(token, count);
+            s.progress_wait += wall_clock() - t;
+        };
         auto begin_range = [&](std::size_t from, std::size_t to) {
             const double t = wall_clock();
             begin_blocks_ahead(from, to, dt, domain, sums, max2);
@@ -1129,7 +1155,7 @@ private:
         begun_in_[c].publish(token, tail);
         if (reads_tail_[c])
             for (std::size_t d = c + 1; d < C; ++d)
-                if (chunk_[d + 1] > begin_tail_) begun_in_[d].wait_for(token, chunk_[d + 1] - near_end(d));
+                if (chunk_[d + 1] > begin_tail_) wait_for(d, chunk_[d + 1] - near_end(d));
         s.local.clear();
         s.remote.clear();
         s.rows.clear();
@@ -1150,7 +1176,7 @@ private:
             if (reach > waited_to) {
                 for (std::size_t d = c + 1; d < C && chunk_[d] < reach; ++d) {
                     const std::size_t upto = std::min(reach, near_end(d));
-                    if (upto > chunk_[d]) begun_in_[d].wait_for(token, (chunk_[d + 1] - near_end(d)) + (upto - chunk_[d]));
+                    if (upto > chunk_[d]) wait_for(d, (chunk_[d + 1] - near_end(d)) + (upto - chunk_[d]));
                 }
                 waited_to = reach;
             }
@@ -1435,8 +1461,10 @@ private:
             TeamBarrier barrier;  // shared by the team
             const std::uint64_t first_token = records_token_ + 1;  // one token per step of the region
             std::size_t continued = 0;  // steps after the first done in the region (thread 0 counts)
-            if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads))
+            if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads)) {
                 profile_.thread_busy.resize(static_cast<std::size_t>(options_.threads), 0.0);
+                profile_.thread_wait.resize(static_cast<std::size_t>(options_.threads), 0.0);
+            }
             const std::size_t first_step = step_;
             // threads_begin_ahead: a step after the first of the region may run its begin pass
             // inside its pair sweep (pair_rows_begun_ahead) when the step before bounded every
@@ -1444,6 +1472,11 @@ private:
             // from every chunk's measures, after the barrier that ends the step
             const bool use_ahead = threads_begin_ahead();
             if (use_ahead && begun_in_.size() != C) begun_in_.resize(C);
+            // each thread owns one chunk and finishes the next chunk's waiting grains
+            // (post_pair_overlapped): the post-pair phase needs no barrier before it, only the
+            // pair phases of the chunks whose records it adds (pairs_done_)
+            const bool overlap = static_cast<std::size_t>(options_.threads) == C && overlap_records_;
+            if (overlap && pairs_done_.size() != C) pairs_done_.resize(C);
             bool ahead_failed = false;  // a step began ahead with a grain beyond the limit (a bug)
             double ahead_failed_max2 = 0.0;
 #pragma omp parallel num_threads(options_.threads)
@@ -1451,6 +1484,13 @@ private:
                 const auto [tid, nt] = thread_in_team();
                 bool step_seeded = seeded, step_check = check, step_begin_next = begin_next;
                 bool step_ahead = false;  // this step's begin pass runs in its pair sweep
+                double waited = 0.0;  // (profile) this thread's seconds at the barriers
+                auto wait_at_barrier = [&] {
+                    if (!prof) return barrier.arrive_and_wait(nt);
+                    const double w = wall_clock();
+                    barrier.arrive_and_wait(nt);
+                    waited += wall_clock() - w;
+                };
                 for (std::size_t s = 0;; ++s) {
                     // every phase is timed: the chunks' busy times rebalance them at the next
                     // build, and thread 0's times are the profile (its timeline is the wall clock)
@@ -1458,10 +1498,19 @@ private:
                     const unsigned parity = static_cast<unsigned>((first_step + s) & 1u);
                     const double t0 = wall_clock();
                     double t_ahead = 0.0;  // of which this step's begin pass (thread 0)
+                    // (profile) the busy and waiting seconds of this thread's chunks before the step
+                    double busy0 = 0.0, wait0 = 0.0;
+                    if (prof)
+                        for (std::size_t c = tid; c < C; c += nt) {
+                            busy0 += scratch_[c].busy;
+                            wait0 += scratch_[c].progress_wait;
+                        }
                     if (step_ahead && nt == C) {
-                        const double a = wall_clock();
+                        const double a = wall_clock(), w = scratch_[tid].progress_wait;
                         t_ahead = pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity);
-                        scratch_[tid].busy += wall_clock() - a;
+                        const double t = (wall_clock() - a) - (scratch_[tid].progress_wait - w);
+                        scratch_[tid].busy += t;
+                        scratch_[tid].pair_busy += t;
                     } else {
                         if (step_ahead) {  // a smaller team than chunks: every chunk begins first
                             for (std::size_t c = tid; c < C; c += nt) {
@@ -1471,29 +1520,32 @@ private:
                                 max2 = 0.0;
                                 begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, sums, max2);
                             }
-                            barrier.arrive_and_wait(nt);
+                            wait_at_barrier();
                         }
                         for (std::size_t c = tid; c < C; c += nt) {
                             const double a = wall_clock();
                             if (!step_seeded) body_forces(chunk_[c], chunk_[c + 1]);
                             pair_rows<Periodic, true>(v, c);
-                            scratch_[c].busy += wall_clock() - a;
+                            const double t = wall_clock() - a;
+                            scratch_[c].busy += t;
+                            scratch_[c].pair_busy += t;
                         }
                     }
                     const double t1 = wall_clock();
-                    barrier.arrive_and_wait(nt);
+                    const bool overlapped = overlap && nt == C;
+                    if (overlapped) pairs_done_[tid].publish(token, 1);
+                    else wait_at_barrier();
                     const double t2 = wall_clock();
                     double records = 0.0, walls = 0.0, end = 0.0;
                     const bool bound_next = use_ahead && end_step && step_begin_next;
                     double* drift2 = nullptr;
                     if (bound_next)
                         for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift2 = 0.0;
-                    const bool overlap = nt == C && overlap_records_;
-                    if (overlap) {
+                    if (overlapped) {
                         if (bound_next) drift2 = &scratch_[tid].next_drift2;
                         post_pair_overlapped(tid, token, end_step, step_check, records, walls, end, drift2);
                     }
-                    for (std::size_t c = tid; !overlap && c < C; c += nt) {
+                    for (std::size_t c = tid; !overlapped && c < C; c += nt) {
                         const double a = wall_clock();
                         add_pair_records(c);
                         const double b = wall_clock();
@@ -1506,10 +1558,14 @@ private:
                         walls += d - b;
                         end += e - d;
                     }
-                    if (step_ahead && tid == 0) {
+                    // the step's bookkeeper: the last thread when the phase overlapped (its
+                    // post-pair phase is the shortest: nobody's records to add), else thread 0
+                    const std::size_t bookkeeper = overlapped ? nt - 1 : 0;
+                    if (step_ahead && tid == bookkeeper) {
                         // every chunk has begun: the step's positions are summed and the frame
                         // estimate follows them (as continue_in_region does after a begin pass);
                         // nobody reads either before the next barrier
+                        if (overlapped) wait_for_pairs(0, C, tid, token);  // every chunk's begin
                         double max2 = 0.0;
                         for (std::size_t c = 0; c < C; ++c) max2 = std::max(max2, scratch_[c].begin_max2[parity]);
                         if constexpr (begins_ahead) {
@@ -1520,18 +1576,20 @@ private:
                             begin_shift_ = neighbours_.frame_shift();
                         }
                         position_slot_ ^= 1u;
+                        const double k0 = wall_clock();
                         if constexpr (keeps_list<Neighbours>) neighbours_.keep(p_, domain);
+                        if (prof) profile_.neighbour_check += wall_clock() - k0;
                     }
                     // the next step's begin pass, chunk by chunk, once every chunk passed its checks
                     const double t6 = wall_clock();
                     bool begin = end_step && step_begin_next;
-                    if (begin && (step_check || use_ahead)) {
+                    if (begin && (step_check || use_ahead || overlapped)) {
                         // every thread judges, once every chunk's sums are in: the same sums
                         // reduced in the same order give the same verdict in every thread. A
                         // thread may then start its begin pass while another still reads the
                         // sums: the begin pass writes the other slot of the position sums (and of
                         // the displacement measures).
-                        barrier.arrive_and_wait(nt);
+                        wait_at_barrier();
                         begin = !ahead_failed && (!step_check || checks_pass());
                     }
                     // the next step begins ahead in its sweep when no rebuild, sort or new wall
@@ -1556,7 +1614,15 @@ private:
                         }
                     }
                     const double t8 = wall_clock();
-                    if (prof) profile_.thread_busy[tid] += (t1 - t0) + (t6 - t2) + (t8 - t7);
+                    if (prof) {
+                        double busy1 = 0.0, wait1 = 0.0;
+                        for (std::size_t c = tid; c < C; c += nt) {
+                            busy1 += scratch_[c].busy;
+                            wait1 += scratch_[c].progress_wait;
+                        }
+                        profile_.thread_busy[tid] += busy1 - busy0;
+                        profile_.thread_wait[tid] += wait1 - wait0;
+                    }
                     if (tid == 0 && prof) {
                         profile_.pairs += t1 - t0 - t_ahead;
                         profile_.pair_wait += t2 - t1;
@@ -1585,12 +1651,13 @@ private:
                     // same, and the rebuild flags are read after every chunk's begin pass
                     bool next = begin && s < more;
                     if (next) {
-                        barrier.arrive_and_wait(nt);
+                        wait_at_barrier();
                         next = next_step_in_region(first_step + s);
                         if (tid == 0 && prof) profile_.begin_wait += wall_clock() - t8;
                     }
                     if (!next) {
                         if (tid == 0) begun_ = begin;
+                        if (prof) profile_.thread_wait[tid] += waited;
                         break;
                     }
                     if (tid == 0) {
@@ -1927,8 +1994,8 @@ private:
     bool waits_marked_ = false;  ///< waits_for_records_ belongs to the current chunks and pair list
     std::vector<std::size_t> settled_from_;  ///< per chunk: its grains from here on wait for no record
     bool overlap_records_ = false;           ///< every chunk's waiting grains lie in its first half
-    std::vector<StepFlag> records_in_;       ///< per chunk: its records are in (threaded pass)
     std::vector<ProgressFlag> begun_in_;     ///< per chunk: how far its ahead begin pass is (threads_begin_ahead)
+    std::vector<ProgressFlag> pairs_done_;   ///< per chunk: its pair phase is done (count 1; overlapped post phase)
     std::uint64_t records_token_ = 0;        ///< tokens used by the threaded passes so far
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
@@ -1949,7 +2016,7 @@ private:
     /// the frame shift it was measured with
     double begin_max2_ = std::numeric_limits<double>::infinity();
     std::array<double, 3> begin_shift_{};
-    bool chunk_times_valid_ = false;   ///< scratch_[c].busy measured over the current chunks
+    bool chunk_times_valid_ = false;   ///< scratch_[c].pair_busy measured over the current chunks
     StepProfile profile_;
     std::size_t step_ = 0;
     double time_ = 0.0, time_origin_ = 0.0;

@@ -1,7 +1,8 @@
 #pragma once
-// A barrier for the threads of one parallel region (an OpenMP team). The simulator's threaded
-// step meets at two or three of them; on the 2-core development VM an OpenMP barrier took 1.5 us and a barrier
-// followed by `omp single` 2.6 us, this one 0.3-0.5 us (docs/performance.md). It spins on the
+// A barrier for the threads of one parallel region (an OpenMP team), and a progress flag for
+// the waits between two threads. The simulator's threaded step meets at one to three barriers;
+// on the 2-core development VM an OpenMP barrier took 1.5 us and a barrier followed by
+// `omp single` 2.6 us, this one 0.3-0.5 us (docs/performance.md). It spins on the
 // generation counter for a bounded time, then sleeps on it (C++20 atomic wait: a futex on
 // Linux), so a thread that waits long, or shares its core, does not burn the core.
 #include <atomic>
@@ -50,29 +51,6 @@ private:
     alignas(64) std::atomic<unsigned> generation_{0};
 };
 
-/// A one-way signal from one thread to another, once per step: publish(token) by the producer
-/// after its writes, wait_for(token) by the consumer before its reads (release/acquire). Tokens
-/// must grow from step to step. It spins like TeamBarrier, then yields. A copy is a fresh flag
-/// (no token), so flags can live in a vector resized between parallel regions.
-class StepFlag {
-public:
-    StepFlag() = default;
-    StepFlag(const StepFlag&) noexcept {}
-    StepFlag& operator=(const StepFlag&) noexcept { return *this; }
-    ~StepFlag() = default;
-
-    void publish(std::uint64_t token) noexcept { token_.store(token, std::memory_order_release); }
-    void wait_for(std::uint64_t token) const noexcept {
-        for (int k = 0; token_.load(std::memory_order_acquire) != token; ++k) {
-            if (k < TeamBarrier::spin_limit) spin_pause();
-            else std::this_thread::yield();
-        }
-    }
-
-private:
-    alignas(64) std::atomic<std::uint64_t> token_{0};
-};
-
 /// Progress of one thread through a step's work, for the threads that wait on part of it:
 /// publish(token, count) after the first `count` items of the step with `token` are done;
 /// wait_for(token, count) until they are (or a later step's progress is published). Tokens
@@ -86,6 +64,10 @@ public:
 
     void publish(std::uint64_t token, std::uint64_t count) noexcept {
         value_.store(token << 32 | count, std::memory_order_release);
+    }
+    /// Whether the progress (token, count) has been published (wait_for would not wait).
+    [[nodiscard]] bool reached(std::uint64_t token, std::uint64_t count) const noexcept {
+        return value_.load(std::memory_order_acquire) >= (token << 32 | count);
     }
     void wait_for(std::uint64_t token, std::uint64_t count) const noexcept {
         const std::uint64_t wanted = token << 32 | count;
