@@ -1578,7 +1578,7 @@ private:
                         position_slot_ ^= 1u;
                         const double k0 = wall_clock();
                         if constexpr (keeps_list<Neighbours>) neighbours_.keep(p_, domain);
-                        if (prof) profile_.neighbour_check += wall_clock() - k0;
+                        if (prof && tid == 0) profile_.neighbour_check += wall_clock() - k0;  // thread 0's timeline
                     }
                     // the next step's begin pass, chunk by chunk, once every chunk passed its checks
                     const double t6 = wall_clock();
