@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <chrono>
 
 #include <cmath>
 #include <limits>
@@ -14,6 +15,10 @@
 #include <granular/random.hpp>
 
 #include "support/settling_bed.hpp"
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 using namespace granular;
 
@@ -278,7 +283,8 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
     // pass's bits.
     // On one thread, also with the begin pass run ahead inside the force sweep (forced on for
     // this state, below the default size for it); on threads it runs ahead by default.
-    const auto run = [](int threads, std::size_t begin_ahead_from = SimulationOptions{}.begin_ahead_min_particles) {
+    double elapsed = 0.0;  // seconds of the last run's steps
+    const auto run = [&elapsed](int threads, std::size_t begin_ahead_from = SimulationOptions{}.begin_ahead_min_particles) {
         auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
         SimulationOptions o;
         o.time_step = 2e-5;
@@ -287,7 +293,9 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
         o.profile = true;
         ChuteSimulation sim(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
                             setup.materials, o, VerletList());
+        const auto t0 = std::chrono::steady_clock::now();
         sim.run(400);
+        elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         return sim;
     };
     const auto a = run(1);
@@ -299,6 +307,27 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
         const auto b = threads == 1 ? run(1, 0) : run(threads);
         // one thread: forced on; threads: by default, in most steps
         CHECK(b.profile().begun_ahead > 300);
+        // threads, one chunk each: the post-pair phase follows the pairs without a barrier in
+        // the steps inside a parallel region (not with a smaller team: OMP_THREAD_LIMIT=1)
+#ifdef _OPENMP
+        const int team = std::min(threads, omp_get_thread_limit());
+#else
+        const int team = 1;
+#endif
+        const bool full_team = threads > 1 && team == threads;
+        if (full_team) CHECK(b.profile().post_without_barrier > 300);
+        else CHECK(b.profile().post_without_barrier == 0);
+        // a thread's busy and waiting times are parts of the run's wall-clock time
+        if (threads > 1) {
+            REQUIRE(b.profile().thread_busy.size() == static_cast<std::size_t>(threads));
+            REQUIRE(b.profile().thread_wait.size() == static_cast<std::size_t>(threads));
+            for (int t = 0; t < threads; ++t) {
+                if (t < team) CHECK(b.profile().thread_busy[static_cast<std::size_t>(t)] > 0.0);
+                else CHECK(b.profile().thread_busy[static_cast<std::size_t>(t)] == 0.0);  // not in the team
+                CHECK(b.profile().thread_wait[static_cast<std::size_t>(t)] >= 0.0);
+                CHECK(b.profile().thread_busy[static_cast<std::size_t>(t)] + b.profile().thread_wait[static_cast<std::size_t>(t)] <= elapsed);
+            }
+        }
         CHECK(b.neighbours().rebuild_count() == a.neighbours().rebuild_count());
         CHECK((a.particles().x == b.particles().x));  // (( )): no dump of the arrays
         CHECK((a.particles().z == b.particles().z));

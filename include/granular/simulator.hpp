@@ -112,6 +112,9 @@ struct StepProfile {
     std::vector<double> thread_wait;
     std::size_t steps = 0, rebuilds = 0;
     std::size_t begun_ahead = 0;  ///< steps whose begin pass ran ahead inside their force sweep
+    /// threads: steps whose post-pair phase followed the pair phase without a barrier (each
+    /// thread one chunk; the thread before finished each chunk's waiting grains)
+    std::size_t post_without_barrier = 0;
     [[nodiscard]] double total() const noexcept {
         return begin_pass + sort + neighbour_check + neighbour_build + pairs + pair_wait + pair_records + walls +
                end_pass + end_wait + checks + begin_wait;
@@ -1632,6 +1635,7 @@ private:
                         profile_.end_wait += t7 - t6;
                         profile_.begin_pass += t8 - t7 + t_ahead;
                         if (step_ahead) ++profile_.begun_ahead;
+                        if (overlapped) ++profile_.post_without_barrier;
                     }
                     if (next_ahead) {  // on with the next step: no begin pass, no rebuild test here
                         if (tid == 0) {
