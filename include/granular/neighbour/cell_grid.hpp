@@ -13,6 +13,9 @@
 #ifdef _OPENMP
 #include <omp.h>
 #endif
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 #include "granular/domain.hpp"
 #include "granular/error.hpp"
@@ -43,7 +46,8 @@ public:
         bin(p);
         // positions (wrapped into the period on periodic axes, relative to the grid's origin)
         // and radii in cell order, in single precision: the candidate loop reads them
-        // sequentially (16 B per particle instead of 32) and needs one compare-and-add per image
+        // sequentially (16 B per particle instead of 32) and needs one compare-and-add per
+        // image; one array per coordinate, so that 16 candidates are one vector load each
         packed_.resize(n);
         exact_ = {&p, L, inv, d.lower, d.periodic, skin};
         double largest = 0.0;  // of |packed coordinate| and of the periods
@@ -51,8 +55,8 @@ public:
             const std::size_t i = sorted_[q];
             const auto c = exact_.position(i);
             for (int a = 0; a < 3; ++a) largest = std::max(largest, std::abs(c[a] - origin_[a]));
-            packed_[q] = {static_cast<float>(c[0] - origin_[0]), static_cast<float>(c[1] - origin_[1]),
-                          static_cast<float>(c[2] - origin_[2]), static_cast<float>(p.radius[i])};
+            packed_.set(q, static_cast<float>(c[0] - origin_[0]), static_cast<float>(c[1] - origin_[1]),
+                        static_cast<float>(c[2] - origin_[2]), static_cast<float>(p.radius[i]));
         }
         for (int a = 0; a < 3; ++a)
             if (d.periodic[a]) largest = std::max(largest, L[a]);
@@ -90,7 +94,7 @@ public:
         // release the bins and packed positions between builds (they are rebuilt from scratch)
         std::vector<index>().swap(sorted_);
         std::vector<index>().swap(cell_start_);
-        std::vector<Packed>().swap(packed_);
+        packed_.release();
         for (auto& f : found_) std::vector<std::pair<index, index>>().swap(f);  // NOLINT(cppcoreguidelines-slicing)
     }
 
@@ -111,7 +115,7 @@ public:
     [[nodiscard]] std::array<std::size_t, 3> dims() const noexcept { return dims_; }
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
         std::size_t b = (cell_start_.capacity() + sorted_.capacity()) * sizeof(PairList::index_type) +
-                        packed_.capacity() * sizeof(Packed);
+                        packed_.capacity_bytes();
         for (const auto& f : found_) b += f.capacity() * sizeof(f[0]);
         return b;
     }
@@ -161,7 +165,7 @@ private:
         using Pair = std::pair<index, index>;
         // local pointers: the appends below cannot alias them, so they stay in registers
         const index* sorted = sorted_.data();
-        const Packed* packed = packed_.data();
+        const float *px = packed_.x.data(), *py = packed_.y.data(), *pz = packed_.z.data(), *pr = packed_.r.data();
         const float skin_f = static_cast<float>(skin), band = band_;
         const std::array<float, 3> Lf{static_cast<float>(L[0]), static_cast<float>(L[1]), static_cast<float>(L[2])};
         const std::array<float, 3> hf{static_cast<float>(h[0]), static_cast<float>(h[1]), static_cast<float>(h[2])};
@@ -193,15 +197,14 @@ private:
                         out.resize(std::max(out.size() + out.size() / 4, used + candidates + 1024));
                     Pair* o = out.data() + used;
                     const index i = sorted[q];
-                    const Packed pi = packed[q];
-                    const float ri = pi.r + skin_f;
+                    const float xi = px[q], yi = py[q], zi = pz[q];
+                    const float ri = pr[q] + skin_f;
                     auto test = [&](std::size_t q2) {
                         const index j = sorted[q2];
-                        const Packed& pj = packed[q2];
-                        const float dx = wrapped_difference<(Periodic & 1u) != 0>(pi.x - pj.x, Lf[0], hf[0]);
-                        const float dy = wrapped_difference<(Periodic & 2u) != 0>(pi.y - pj.y, Lf[1], hf[1]);
-                        const float dz = wrapped_difference<(Periodic & 4u) != 0>(pi.z - pj.z, Lf[2], hf[2]);
-                        const float rc = ri + pj.r;
+                        const float dx = wrapped_difference<(Periodic & 1u) != 0>(xi - px[q2], Lf[0], hf[0]);
+                        const float dy = wrapped_difference<(Periodic & 2u) != 0>(yi - py[q2], Lf[1], hf[1]);
+                        const float dz = wrapped_difference<(Periodic & 4u) != 0>(zi - pz[q2], Lf[2], hf[2]);
+                        const float rc = ri + pr[q2];
                         const float e = dx * dx + dy * dy + dz * dz - rc * rc;
                         bool near = e < 0.0f;
                         if (std::abs(e) <= band) [[unlikely]]
@@ -215,6 +218,17 @@ private:
                             o += ((j > i) & near) ? 1 : 0;
                         }
                     };
+#if defined(__AVX512F__)
+                    if constexpr (Half) {
+                        // 16 candidates per vector, the scalar test's operations in its order
+                        // (no contraction: -ffp-contract=off), so the same pairs
+                        const RangeTest16<Periodic> t16{sorted, px, py, pz, pr, i, xi, yi, zi, ri, Lf, hf, band};
+                        o = t16(q + 1, cell_end, o, exact_);
+                        for (std::size_t k = 0; k < nruns; ++k) o = t16(runs[k].first, runs[k].second, o, exact_);
+                        used = static_cast<std::size_t>(o - out.data());
+                        continue;
+                    }
+#endif
                     if constexpr (Half)
                         for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
                     for (std::size_t k = 0; k < nruns; ++k)
@@ -411,19 +425,97 @@ private:
         }
     };
 
+#if defined(__AVX512F__)
+    /// The half stencil's candidate test of grain q (index i, packed position xi, yi, zi,
+    /// radius + skin ri) against the candidates [b, e) of the packed arrays, 16 per AVX-512
+    /// vector: the same float operations as the scalar test, in the same order, and the same
+    /// exact test for the candidates within the band; near pairs (min, max) are compressed
+    /// to `o`. Returns the end of what was written.
+    template <unsigned Periodic>
+    struct RangeTest16 {
+        using index = PairList::index_type;
+        using Pair = std::pair<index, index>;
+        const index* sorted;
+        const float *px, *py, *pz, *pr;
+        index i;
+        float xi, yi, zi, ri;
+        std::array<float, 3> period, half;
+        float band;
+        template <bool P>
+        static __m512 wrap(__m512 d, __m512 L, __m512 h) noexcept {
+            if constexpr (P) {  // d -= d > h ? L : 0; d += d < -h ? L : 0 (wrapped_difference)
+                d = _mm512_mask_sub_ps(d, _mm512_cmp_ps_mask(d, h, _CMP_GT_OQ), d, L);
+                d = _mm512_mask_add_ps(d, _mm512_cmp_ps_mask(d, _mm512_sub_ps(_mm512_setzero_ps(), h), _CMP_LT_OQ), d, L);
+            }
+            return d;
+        }
+        Pair* operator()(std::size_t b, std::size_t e, Pair* o, const ExactTest& exact) const noexcept {
+            const __m512 vx = _mm512_set1_ps(xi), vy = _mm512_set1_ps(yi), vz = _mm512_set1_ps(zi), vr = _mm512_set1_ps(ri);
+            const __m512 Lx = _mm512_set1_ps(period[0]), Ly = _mm512_set1_ps(period[1]), Lz = _mm512_set1_ps(period[2]);
+            const __m512 hx = _mm512_set1_ps(half[0]), hy = _mm512_set1_ps(half[1]), hz = _mm512_set1_ps(half[2]);
+            const __m512 vband = _mm512_set1_ps(band);
+            const __m512i vi = _mm512_set1_epi32(static_cast<int>(i));
+            for (std::size_t s = b; s < e; s += 16) {
+                const std::size_t left = e - s;
+                const auto m = static_cast<__mmask16>(left >= 16 ? 0xFFFFu : (1u << left) - 1u);
+                const __m512 dx = wrap<(Periodic & 1u) != 0>(_mm512_sub_ps(vx, _mm512_maskz_loadu_ps(m, px + s)), Lx, hx);
+                const __m512 dy = wrap<(Periodic & 2u) != 0>(_mm512_sub_ps(vy, _mm512_maskz_loadu_ps(m, py + s)), Ly, hy);
+                const __m512 dz = wrap<(Periodic & 4u) != 0>(_mm512_sub_ps(vz, _mm512_maskz_loadu_ps(m, pz + s)), Lz, hz);
+                const __m512 rc = _mm512_add_ps(vr, _mm512_maskz_loadu_ps(m, pr + s));
+                const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
+                const __m512 ev = _mm512_sub_ps(d2, _mm512_mul_ps(rc, rc));
+                auto near = static_cast<unsigned>(_mm512_mask_cmp_ps_mask(m, ev, _mm512_setzero_ps(), _CMP_LT_OQ));
+                const __m512 absev = _mm512_abs_ps(ev);
+                auto edge = static_cast<unsigned>(_mm512_mask_cmp_ps_mask(m, absev, vband, _CMP_LE_OQ));
+                const __m512i vj = _mm512_maskz_loadu_epi32(m, sorted + s);
+                while (edge != 0) [[unlikely]] {  // within the band: the exact test decides
+                    const unsigned lane = static_cast<unsigned>(__builtin_ctz(edge));
+                    edge &= edge - 1u;
+                    const bool exact_near = exact.near<Periodic>(i, sorted[s + lane]);
+                    near = exact_near ? (near | (1u << lane)) : (near & ~(1u << lane));
+                }
+                const __m512i lo = _mm512_min_epu32(vi, vj), hi = _mm512_max_epu32(vi, vj);
+                // pairs {first = lo, second = hi}: lo in the low 32 bits of each 64-bit lane
+                const __m512i p0 = _mm512_or_si512(_mm512_cvtepu32_epi64(_mm512_castsi512_si256(lo)),
+                                                   _mm512_slli_epi64(_mm512_cvtepu32_epi64(_mm512_castsi512_si256(hi)), 32));
+                const __m512i p1 = _mm512_or_si512(_mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(lo, 1)),
+                                                   _mm512_slli_epi64(_mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(hi, 1)), 32));
+                const auto n0 = static_cast<__mmask8>(near & 0xFFu), n1 = static_cast<__mmask8>(near >> 8);
+                _mm512_mask_compressstoreu_epi64(o, n0, p0);
+                o += __builtin_popcount(n0);
+                _mm512_mask_compressstoreu_epi64(o, n1, p1);
+                o += __builtin_popcount(n1);
+            }
+            return o;
+        }
+    };
+#endif
+
     std::array<std::size_t, 3> dims_{1, 1, 1};
     std::array<double, 3> origin_{}, extent_{}, inv_cell_{};
     std::array<bool, 3> periodic_{};
     std::size_t ncells_ = 1;
+    /// Positions relative to origin_ and radii [D] in cell order, single precision, one array
+    /// per coordinate.
     struct Packed {
-        float x, y, z, r;  ///< position relative to origin_, radius [D]
+        std::vector<float> x, y, z, r;
+        void resize(std::size_t n) { x.resize(n); y.resize(n); z.resize(n); r.resize(n); }
+        void set(std::size_t q, float px, float py, float pz, float pr) noexcept {
+            x[q] = px; y[q] = py; z[q] = pz; r[q] = pr;
+        }
+        void release() {
+            for (auto* v : {&x, &y, &z, &r}) std::vector<float>().swap(*v);
+        }
+        [[nodiscard]] std::size_t capacity_bytes() const noexcept {
+            return (x.capacity() + y.capacity() + z.capacity() + r.capacity()) * sizeof(float);
+        }
     };
     ExactTest exact_;
     float band_ = 0.0f;  ///< candidates with |e_float| <= band_ are tested in double precision
     int threads_ = 1;
     bool keep_buffers_ = true;
     std::vector<PairList::index_type> cell_start_, sorted_;
-    std::vector<Packed> packed_;
+    Packed packed_;
     std::vector<Found> found_;
 };
 
