@@ -1488,10 +1488,11 @@ private:
                 bool step_seeded = seeded, step_check = check, step_begin_next = begin_next;
                 bool step_ahead = false;  // this step's begin pass runs in its pair sweep
                 double waited = 0.0;  // (profile) this thread's seconds at the barriers
-                auto wait_at_barrier = [&] {
-                    if (!prof) return barrier.arrive_and_wait(nt);
+                const auto team = nt;  // clang 14 cannot capture a structured binding
+                auto wait_at_barrier = [&barrier, &waited, team, prof] {
+                    if (!prof) return barrier.arrive_and_wait(team);
                     const double w = wall_clock();
-                    barrier.arrive_and_wait(nt);
+                    barrier.arrive_and_wait(team);
                     waited += wall_clock() - w;
                 };
                 for (std::size_t s = 0;; ++s) {
