@@ -474,13 +474,20 @@ private:
                     const bool exact_near = exact.near<Periodic>(i, sorted[s + lane]);
                     near = exact_near ? (near | (1u << lane)) : (near & ~(1u << lane));
                 }
-                const __m512i lo = _mm512_min_epu32(vi, vj), hi = _mm512_max_epu32(vi, vj);
-                // pairs {first = lo, second = hi}: lo in the low 32 bits of each 64-bit lane
-                const __m512i p0 = _mm512_or_si512(_mm512_cvtepu32_epi64(_mm512_castsi512_si256(lo)),
-                                                   _mm512_slli_epi64(_mm512_cvtepu32_epi64(_mm512_castsi512_si256(hi)), 32));
-                const __m512i p1 = _mm512_or_si512(_mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(lo, 1)),
-                                                   _mm512_slli_epi64(_mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(hi, 1)), 32));
-                const auto n0 = static_cast<__mmask8>(near & 0xFFu), n1 = static_cast<__mmask8>(near >> 8);
+                // (the maskz_ forms throughout: GCC 12's unmasked forms start from an
+                // "undefined" vector and warn -Wmaybe-uninitialized wherever they are inlined)
+                constexpr auto all = static_cast<__mmask16>(0xFFFFu);
+                const __m512i lo = _mm512_maskz_min_epu32(all, vi, vj), hi = _mm512_maskz_max_epu32(all, vi, vj);
+                // pairs {first = lo, second = hi} as 64-bit lanes (lo in the low half): the
+                // interleave within each 128-bit lane takes candidates 0, 1, 4, 5, 8, 9, 12, 13
+                // (p0) and 2, 3, 6, 7, 10, 11, 14, 15 (p1); the list is sorted afterwards, so
+                // the order in which pairs are found does not matter
+                const __m512i p0 = _mm512_maskz_unpacklo_epi32(all, lo, hi);
+                const __m512i p1 = _mm512_maskz_unpackhi_epi32(all, lo, hi);
+                const auto n0 = static_cast<__mmask8>((near & 0x3u) | ((near >> 2) & 0xCu) | ((near >> 4) & 0x30u) |
+                                                      ((near >> 6) & 0xC0u));
+                const auto n1 = static_cast<__mmask8>(((near >> 2) & 0x3u) | ((near >> 4) & 0xCu) | ((near >> 6) & 0x30u) |
+                                                      ((near >> 8) & 0xC0u));
                 _mm512_mask_compressstoreu_epi64(o, n0, p0);
                 o += __builtin_popcount(n0);
                 _mm512_mask_compressstoreu_epi64(o, n1, p1);
