@@ -895,12 +895,18 @@ private:
     template <unsigned Periodic, bool Buffered>
     void pair_rows(const PairView& v, std::size_t c) noexcept {
         ChunkScratch& s = scratch_[c];
-        if constexpr (Buffered) { s.local.clear(); s.remote.clear(); s.rows.clear(); }
+        start_chunk_pairs(s);
+        pair_rows<Periodic, Buffered>(v, pair_chunk_[c], pair_chunk_[c + 1], chunk_[c + 1], s, c);
+        finish_springs(s, c);
+    }
+    /// A chunk's pair evaluation starts: no records, contacts or overlap yet, springs from the start.
+    static void start_chunk_pairs(ChunkScratch& s) noexcept {
+        s.local.clear();
+        s.remote.clear();
+        s.rows.clear();
         s.contacts = 0;
         s.excess = -std::numeric_limits<double>::infinity();
         start_springs(s);
-        pair_rows<Periodic, Buffered>(v, pair_chunk_[c], pair_chunk_[c + 1], chunk_[c + 1], s, c);
-        finish_springs(s, c);
     }
     /// Cursors of the evaluation of a chunk's springs: read from the old, write to the new.
     static void start_springs(ChunkScratch& s) noexcept { s.spring_read = s.spring_written = 0; }
@@ -1100,15 +1106,24 @@ private:
         sc.wall_excess = excess;
         sc.busy += (wall_clock() - a) - (sc.progress_wait - waited);
     }
+    /// Seconds of chunk c's pair phase (waits excluded): busy, and what the chunks are balanced on.
+    void add_pair_phase_time(std::size_t c, double seconds) noexcept {
+        scratch_[c].busy += seconds;
+        scratch_[c].pair_busy += seconds;
+    }
     /// Wait until the pair phases of chunks [from, to) but `own` are done in the step with
-    /// `token` (the overlapped post-pair phase); the waiting time goes to chunk own's progress_wait.
+    /// `token` (the overlapped post-pair phase).
     void wait_for_pairs(std::size_t from, std::size_t to, std::size_t own, std::uint64_t token) noexcept {
-        for (std::size_t d = from; d < to; ++d) {
-            if (d == own || pairs_done_[d].reached(token, 1)) continue;
-            const double t = wall_clock();
-            pairs_done_[d].wait_for(token, 1);
-            scratch_[own].progress_wait += wall_clock() - t;
-        }
+        for (std::size_t d = from; d < to; ++d)
+            if (d != own) wait_progress(pairs_done_[d], token, 1, own);
+    }
+    /// Wait for another chunk's progress (token, count), timed into chunk own's progress_wait
+    /// only when it would block.
+    void wait_progress(const ProgressFlag& flag, std::uint64_t token, std::uint64_t count, std::size_t own) noexcept {
+        if (flag.reached(token, count)) return;
+        const double t = wall_clock();
+        flag.wait_for(token, count);
+        scratch_[own].progress_wait += wall_clock() - t;
     }
 
     /// integrator.end_step and the check sums for chunk c, cache-blocked.
@@ -1117,6 +1132,19 @@ private:
         CheckSums& sums = scratch_[c].checks;
         if (check) start_end_sums(sums);
         for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums, drift2);
+    }
+    /// What chunk c's ahead begin pass measures, reset: the next positions' sums and, for the
+    /// step of this parity, its largest squared displacement.
+    struct AheadMeasures {
+        PositionSums& sums;
+        double& max2;
+    };
+    AheadMeasures start_ahead_measures(std::size_t c, unsigned parity) noexcept {
+        PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
+        reset_position_sums(sums);
+        double& max2 = scratch_[c].begin_max2[parity];
+        max2 = 0.0;
+        return {sums, max2};
     }
     /// The ahead begin pass of grains [from, to), in cache blocks: its positions summed into
     /// `sums`, its largest squared displacement into `max2`.
@@ -1137,18 +1165,11 @@ private:
         const std::size_t C = chunk_.size() - 1;
         const std::size_t b = chunk_[c], e = chunk_[c + 1], near = near_end(c), tail = e - near;
         ChunkScratch& s = scratch_[c];
-        PositionSums& sums = s.checks.positions[position_slot_ ^ 1u];
-        reset_position_sums(sums);
-        double& max2 = s.begin_max2[parity];
-        max2 = 0.0;
+        const AheadMeasures m = start_ahead_measures(c, parity);
+        PositionSums& sums = m.sums;  // (named: clang 14 cannot capture structured bindings)
+        double& max2 = m.max2;
         double t_begin = 0.0;
-        // a wait for another chunk's progress, timed only when it would block
-        auto wait_for = [&](std::size_t d, std::uint64_t count) {
-            if (begun_in_[d].reached(token, count)) return;
-            const double t = wall_clock();
-            begun_in_[d].wait_for(token, count);
-            s.progress_wait += wall_clock() - t;
-        };
+        auto wait_for = [&](std::size_t d, std::uint64_t count) { wait_progress(begun_in_[d], token, count, c); };
         auto begin_range = [&](std::size_t from, std::size_t to) {
             const double t = wall_clock();
             begin_blocks_ahead(from, to, dt, domain, sums, max2);
@@ -1159,12 +1180,7 @@ private:
         if (reads_tail_[c])
             for (std::size_t d = c + 1; d < C; ++d)
                 if (chunk_[d + 1] > begin_tail_) wait_for(d, chunk_[d + 1] - near_end(d));
-        s.local.clear();
-        s.remote.clear();
-        s.rows.clear();
-        s.contacts = 0;
-        s.excess = -std::numeric_limits<double>::infinity();
-        start_springs(s);
+        start_chunk_pairs(s);
         const auto* first = pairs_.first.data();
         const std::size_t* need = begin_need_.data() + begin_block_at_[c];
         std::size_t begun_to = b, waited_to = e, kb = pair_chunk_[c];
@@ -1478,7 +1494,7 @@ private:
             // each thread owns one chunk and finishes the next chunk's waiting grains
             // (post_pair_overlapped): the post-pair phase needs no barrier before it, only the
             // pair phases of the chunks whose records it adds (pairs_done_)
-            const bool overlap = static_cast<std::size_t>(options_.threads) == C && overlap_records_;
+            const bool overlap = overlap_records_;  // (the chunks are one per thread: build_chunks)
             if (overlap && pairs_done_.size() != C) pairs_done_.resize(C);
             bool ahead_failed = false;  // a step began ahead with a grain beyond the limit (a bug)
             double ahead_failed_max2 = 0.0;
@@ -1512,16 +1528,11 @@ private:
                     if (step_ahead && nt == C) {
                         const double a = wall_clock(), w = scratch_[tid].progress_wait;
                         t_ahead = pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity);
-                        const double t = (wall_clock() - a) - (scratch_[tid].progress_wait - w);
-                        scratch_[tid].busy += t;
-                        scratch_[tid].pair_busy += t;
+                        add_pair_phase_time(tid, (wall_clock() - a) - (scratch_[tid].progress_wait - w));
                     } else {
                         if (step_ahead) {  // a smaller team than chunks: every chunk begins first
                             for (std::size_t c = tid; c < C; c += nt) {
-                                PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
-                                reset_position_sums(sums);
-                                double& max2 = scratch_[c].begin_max2[parity];
-                                max2 = 0.0;
+                                const auto [sums, max2] = start_ahead_measures(c, parity);
                                 begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, sums, max2);
                             }
                             wait_at_barrier();
@@ -1530,9 +1541,7 @@ private:
                             const double a = wall_clock();
                             if (!step_seeded) body_forces(chunk_[c], chunk_[c + 1]);
                             pair_rows<Periodic, true>(v, c);
-                            const double t = wall_clock() - a;
-                            scratch_[c].busy += t;
-                            scratch_[c].pair_busy += t;
+                            add_pair_phase_time(c, wall_clock() - a);
                         }
                     }
                     const double t1 = wall_clock();
