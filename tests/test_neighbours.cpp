@@ -371,6 +371,55 @@ TEST_CASE("Verlet list in the moving frame: a uniform drift along a periodic axi
     CHECK(vl.update(across, chute, list));
 }
 
+TEST_CASE("the frame estimate sampled in pieces equals the one sampled at once", "[neighbour]") {
+    // Grains drifting along the periodic x by 0.05 D per update, each with its own offset. One
+    // list follows the flow from all particles at once (keep(p, d)); the other from samples of
+    // uneven ranges (most not starting at a multiple of the sample stride, some shorter than
+    // it), taken in a shuffled order and merged, as the simulator's cache-blocked and threaded
+    // begin pass takes them: the same shift, bit for bit, at every update, and the flow's drift.
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const auto p = random_particles(400, chute, 11, 8.0);
+    VerletList whole(0.3), pieces(0.3);
+    PairList list_whole, list_pieces;
+    REQUIRE(whole.update(p, chute, list_whole));
+    REQUIRE(pieces.update(p, chute, list_pieces));
+    random_engine rng(17);
+    auto q = p;
+    std::vector<double> offset(p.size());
+    for (auto& o : offset) o = uniform(rng, -0.03, 0.03);
+    std::size_t differ = 0;
+    for (int t = 1; t <= 100; ++t) {
+        for (std::size_t i = 0; i < q.size(); ++i) {
+            const double x = p.x[i] + offset[i] + 0.05 * t;
+            q.x[i] = x - 12.0 * std::floor(x / 12.0);
+        }
+        whole.keep(q, chute);
+        std::vector<std::size_t> cuts{0, q.size()};
+        for (int k = 0; k < 9; ++k) cuts.push_back(static_cast<std::size_t>(uniform(rng, 0.0, 400.0)));
+        cuts.push_back(122);  // [122, 122 + a few): a short range, maybe without a sample
+        cuts.push_back(125);
+        std::sort(cuts.begin(), cuts.end());
+        std::vector<std::pair<std::size_t, std::size_t>> ranges;
+        for (std::size_t k = 0; k + 1 < cuts.size(); ++k) ranges.emplace_back(cuts[k], cuts[k + 1]);
+        std::shuffle(ranges.begin(), ranges.end(), rng);
+        VerletList::FrameSample total;
+        for (const auto& [b, e] : ranges) {
+            VerletList::FrameSample s;
+            pieces.sample_frame(q, chute, b, e, s);
+            total.merge(s);
+        }
+        pieces.keep(total, chute);
+        if (whole.frame_shift() != pieces.frame_shift()) ++differ;
+    }
+    CHECK(differ == 0);
+    CHECK(std::abs(pieces.frame_shift()[0] - 5.05) < 0.06);  // 100 updates of 0.05, one ahead
+    CHECK(pieces.frame_shift()[1] == 0.0);
+    // no particle sampled: the estimate stays
+    const auto before = pieces.frame_shift();
+    pieces.keep(VerletList::FrameSample{}, chute);
+    CHECK(pieces.frame_shift() == before);
+}
+
 TEST_CASE("no frame shift along an axis that a wall is normal to", "[neighbour]") {
     // The simulator forbids the shift across its walls (the wall candidate lists need the
     // displacements relative to the wall): the chute's walls are normal to y and z, so only x

@@ -652,6 +652,15 @@ TEST_CASE("the begin pass run ahead in the force sweep changes nothing, across a
     CHECK(three.profile().begun_ahead > 250);
     CHECK(separate.profile().begun_ahead == 0);
     CHECK(threaded_separate.profile().begun_ahead == 0);
+    // with a full team, the post-pair phase runs without a barrier here too: the last chunk's
+    // grains across the seam (a tail of waiting grains) are finished by its own thread
+#ifdef _OPENMP
+    if (omp_get_thread_limit() >= 3) {
+        CHECK(threaded.profile().post_without_barrier > 250);
+        CHECK(three.profile().post_without_barrier > 250);
+        CHECK(threaded_separate.profile().post_without_barrier > 250);
+    }
+#endif
     for (const auto* b : {&separate, &threaded, &three, &threaded_separate}) {
         CHECK(ahead.neighbours().rebuild_count() == b->neighbours().rebuild_count());
         check_same_state(ahead, *b);

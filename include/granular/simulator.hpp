@@ -699,6 +699,23 @@ private:
     /// the rebuilds happen at the same steps either way.
     static constexpr bool begins_ahead = ranged_begin && DriftBoundIntegrator<Integ> &&
                                          AheadNeighbourSearch<Neighbours> && keeps_list<Neighbours>;
+    /// The ahead begin pass takes the frame estimate's sample of each block while it is in
+    /// cache (the sampled grains' positions and references are strided: ~30 us of cache misses
+    /// per step at 1.5e5 grains when keep() reads them afterwards).
+    static constexpr bool samples_frame = begins_ahead && SampledKeepNeighbourSearch<Neighbours>;
+    struct NoFrameSample {
+        void merge(const NoFrameSample&) noexcept {}
+    };
+    template <class N>
+    struct FrameSampleOf {
+        using type = NoFrameSample;
+    };
+    template <class N>
+        requires SampledKeepNeighbourSearch<N>
+    struct FrameSampleOf<N> {
+        using type = typename N::FrameSample;
+    };
+    using FrameSample = typename FrameSampleOf<Neighbours>::type;
     /// The rows of the pair list that read a grain far before them (across a periodic seam when
     /// the seam's axis is the slowest of the sort) have their `second` from begin_tail_ on: the
     /// ahead begin pass does those grains first. Per chunk of the force pass, in cache blocks
@@ -776,10 +793,12 @@ private:
         /// built, measured by the begin pass of a step of that parity; the largest squared
         /// next drift of its last end pass
         std::array<double, 2> begin_max2{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
-        double next_drift2 = 0.0;
+        std::array<double, 2> next_drift2{};  ///< by the parity of the step whose end pass measured it
+        FrameSample frame;  ///< the frame estimate's sample of the chunk's ahead begin pass (samples_frame)
         double busy = 0.0;   ///< seconds spent on this chunk since the chunks were built (waits excluded)
-        /// of which in the pair phase (body forces, pairs, an ahead begin pass), the phase the
-        /// chunks are balanced on: the barrier after it makes its imbalance a loss of its own
+        /// of which in the pair phase (body forces, pairs, an ahead begin pass; with a full team
+        /// the settled grains' walls and kicks), what the chunks are balanced on when a
+        /// barrier follows it (balance_whole_step_)
         double pair_busy = 0.0;
         double progress_wait = 0.0;  ///< seconds its thread waited for other chunks' begin pass or pair phase
         double model = 0.0;  ///< model cost of this chunk when built
@@ -809,7 +828,10 @@ private:
             if (chunk_share_.size() != C) chunk_share_.assign(C, 1.0 / static_cast<double>(C));
             if (chunk_times_valid_ && old_chunk.size() == C + 1 && old_chunk.back() == n) {
                 std::vector<double> model(C), busy(C);
-                for (std::size_t c = 0; c < C; ++c) { model[c] = scratch_[c].model; busy[c] = scratch_[c].pair_busy; }
+                for (std::size_t c = 0; c < C; ++c) {
+                    model[c] = scratch_[c].model;
+                    busy[c] = balance_whole_step_ ? scratch_[c].busy : scratch_[c].pair_busy;
+                }
                 rebalance_shares(chunk_share_, model, busy);
             }
             // chunk c ends at the first row boundary where the cost reaches the shares of 0 .. c
@@ -872,19 +894,24 @@ private:
         for (std::size_t c = 0; c < C; ++c)
             for (std::size_t k = pair_chunk_[c]; k < pair_chunk_[c + 1]; ++k)
                 if (second[k] >= chunk_[c + 1]) waits_for_records_[second[k]] = 1;
-        // settled_from_[c]: chunk c's grains from here on wait for no record. The grains that
-        // wait are those near the chunk's start, and, when a periodic axis is the slowest of
-        // the sort, those across its seam, near the end of the last chunk; the thread before
-        // finishes the next chunk's waiting grains in the post-pair pass only when every
-        // chunk's waiting grains lie in its first half (overlap_records_)
+        // Chunk c's waiting grains: those near its start (reached from the chunk before), and,
+        // when a periodic axis is the slowest of the sort, those across its seam, near the end of
+        // the last chunk (reached from chunk 0's rows). Split at the chunk's middle: its head
+        // [chunk_[c], settled_from_[c]) holds the waiting grains of its first half, its tail
+        // [settled_to_[c], chunk_[c + 1]) those of its second half; the grains between are
+        // settled. The thread before finishes the head (post_pair_overlapped), the chunk's own
+        // thread the tail after its sweep (tail_after_sweep).
         settled_from_.assign(C, 0);
-        overlap_records_ = true;
+        settled_to_.assign(C, 0);
         for (std::size_t c = 0; c < C; ++c) {
-            std::size_t from = chunk_[c];
-            for (std::size_t i = chunk_[c]; i < chunk_[c + 1]; ++i)
+            const std::size_t mid = chunk_[c] + (chunk_[c + 1] - chunk_[c]) / 2;
+            std::size_t from = chunk_[c], to = chunk_[c + 1];
+            for (std::size_t i = chunk_[c]; i < mid; ++i)
                 if (waits_for_records_[i]) from = i + 1;
+            for (std::size_t i = chunk_[c + 1]; i > mid; --i)
+                if (waits_for_records_[i - 1]) to = i - 1;
             settled_from_[c] = from;
-            overlap_records_ = overlap_records_ && 2 * (from - chunk_[c]) <= chunk_[c + 1] - chunk_[c];
+            settled_to_[c] = to;
         }
         waits_marked_ = true;
     }
@@ -897,6 +924,25 @@ private:
         ChunkScratch& s = scratch_[c];
         start_chunk_pairs(s);
         pair_rows<Periodic, Buffered>(v, pair_chunk_[c], pair_chunk_[c + 1], chunk_[c + 1], s, c);
+        finish_springs(s, c);
+    }
+    /// The same in cache blocks of grains from the chunk's start, with after_rows(at, to) after
+    /// the rows of each block [at, to) (the overlapped post-pair phase).
+    template <unsigned Periodic, class AfterRows>
+    void pair_rows_in_blocks(const PairView& v, std::size_t c, AfterRows&& after_rows) noexcept {
+        ChunkScratch& s = scratch_[c];
+        start_chunk_pairs(s);
+        const auto* first = pairs_.first.data();
+        const std::size_t e = chunk_[c + 1];
+        std::size_t kb = pair_chunk_[c];
+        for (std::size_t at = chunk_[c]; at < e; at += block_size) {
+            const std::size_t to = std::min(e, at + block_size);
+            const auto ke = static_cast<std::size_t>(
+                std::lower_bound(first + kb, first + pair_chunk_[c + 1], to) - first);
+            pair_rows<Periodic, true>(v, kb, ke, e, s, c);
+            kb = ke;
+            after_rows(at, to);
+        }
         finish_springs(s, c);
     }
     /// A chunk's pair evaluation starts: no records, contacts or overlap yet, springs from the start.
@@ -1043,9 +1089,10 @@ private:
         s.excess = std::max(s.excess, excess);
     }
 
-    /// Second pass of the threaded pair loop for chunk c (see above).
-    void add_pair_records(std::size_t c) noexcept {
-        const std::size_t b = chunk_[c], e = chunk_[c + 1];
+    /// Second pass of the threaded pair loop for chunk c (see above), for its grains in [b, e)
+    /// (default: all): each grain's records in pair order (earlier chunks' first).
+    void add_pair_records(std::size_t c) noexcept { add_pair_records(c, chunk_[c], chunk_[c + 1]); }
+    void add_pair_records(std::size_t c, std::size_t b, std::size_t e) noexcept {
         double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
         double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
         auto add = [&](const SecondShare& r) {
@@ -1055,55 +1102,93 @@ private:
         for (std::size_t c2 = 0; c2 < c; ++c2)
             for (const SecondShare& r : scratch_[c2].remote)
                 if (r.j >= b && r.j < e) add(r);
-        for (const SecondShare& r : scratch_[c].local) add(r);
+        const bool whole = b == chunk_[c] && e == chunk_[c + 1];
+        for (const SecondShare& r : scratch_[c].local)
+            if (whole || (r.j >= b && r.j < e)) add(r);
         const double* rad = p_.radius.data();
         for (const RowShare& r : scratch_[c].rows) {
             const std::size_t i = r.i;
+            if (!whole && (i < b || i >= e)) continue;
             fx[i] += r.force.x; fy[i] += r.force.y; fz[i] += r.force.z;
             tx[i] -= rad[i] * r.n_cross_ft.x; ty[i] -= rad[i] * r.n_cross_ft.y; tz[i] -= rad[i] * r.n_cross_ft.z;
         }
     }
 
-    /// The post-pair phase of chunk c when each thread owns one chunk and overlap_records_,
-    /// with no barrier after the pair phase: this thread adds the walls and kicks its own
-    /// settled grains (their forces are complete once its own pair phase is), then finishes
-    /// the next chunk's waiting grains (those reached from earlier chunks; chunk 0 has none,
-    /// and the thread before finishes them for the others) once the pair phases whose records
-    /// they take are done: their records, walls and kick, while their force columns are in
-    /// its cache. (When the next thread kicked them itself, after a signal that their records
-    /// were in, their force lines came from the other core: 12 ns per grain against 2.5 for
-    /// its settled grains on the development VM, on the phase's critical path.) Each grain
-    /// still gets its pair forces, walls and kick in the same order; only the check sums of
-    /// the waiting grains are added in this chunk's. The phase's times go to records, walls
-    /// and end; its wait for the pair phases to the chunk's progress_wait.
-    void post_pair_overlapped(std::size_t c, std::uint64_t token, bool end_step, bool check, double& records,
-                              double& walls, double& end, double* drift2 = nullptr) noexcept {
-        const double a = wall_clock(), waited = scratch_[c].progress_wait;
-        ChunkScratch& sc = scratch_[c];
+    /// What the overlapped post-pair work of one thread gathers (the walls and end kicks of its
+    /// chunk's settled grains in its pair sweep, and of the next chunk's waiting grains after
+    /// it): wall contacts, overlap excess, and (profile) seconds of walls and end kicks.
+    struct PostPairWork {
+        bool end_step = false, check = false;
+        double* drift2 = nullptr;  ///< the next drift's bound (bound_next), else null
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
-        auto walls_and_end = [&](std::size_t from, std::size_t to) {
-            const double w0 = wall_clock();
-            wall_forces(from, to, contacts, excess);
-            const double w1 = wall_clock();
-            if (end_step)
-                for (std::size_t q = from; q < to; q += block_size)
-                    end_block(q, std::min(to, q + block_size), check, sc.checks, drift2);
-            walls += w1 - w0;
-            end += wall_clock() - w1;
+        double walls = 0.0, end = 0.0;
+    };
+    /// Walls, then the end kick and check sums, of grains [from, to) (complete as far as pairs
+    /// go), in cache blocks from `from`.
+    void walls_and_end(std::size_t from, std::size_t to, PostPairWork& w, CheckSums& sums) noexcept {
+        if (from >= to) return;
+        const double w0 = wall_clock();
+        wall_forces(from, to, w.contacts, w.excess);
+        const double w1 = wall_clock();
+        if (w.end_step)
+            for (std::size_t q = from; q < to; q += block_size) end_block(q, std::min(to, q + block_size), w.check, sums, w.drift2);
+        w.walls += w1 - w0;
+        w.end += wall_clock() - w1;
+    }
+    /// pairs_done_ counts: 1 once a chunk's pair sweep has passed its waiting grains (their
+    /// records, local and rows, are complete: later rows have first >= settled_from_ and add to
+    /// later grains only), 2 once the sweep is done (its remote records too; its begin pass).
+    static constexpr std::uint64_t waiting_records_done = 1, pair_sweep_done = 2;
+    /// Overlapped post-pair phase, the part in chunk c's pair sweep: after the rows of the block
+    /// [at, to), the walls and end kick of its settled grains (complete once these rows are:
+    /// no earlier chunk adds to them), while the block is in cache, and the signal that the
+    /// chunk's waiting grains have their records once the sweep passes them.
+    auto settled_after_rows(std::size_t c, std::uint64_t token, PostPairWork& w) noexcept {
+        return [this, c, token, &w](std::size_t at, std::size_t to) {
+            const std::size_t settled = settled_from_[c];
+            if (at <= settled && settled <= to) pairs_done_[c].publish(token, waiting_records_done);
+            walls_and_end(std::max(at, settled), std::min(to, settled_to_[c]), w, scratch_[c].checks);
         };
-        if (end_step && check) start_end_sums(sc.checks);
-        walls_and_end(settled_from_[c], chunk_[c + 1]);
+    }
+    /// Overlapped post-pair phase, chunk c's tail (settled_to_[c] on: grains that earlier chunks'
+    /// rows reach across a periodic seam), by its own thread after its sweep, once the earlier
+    /// chunks' sweeps (their remote records) are done: records, walls and end kick.
+    void tail_after_sweep(std::size_t c, std::uint64_t token, PostPairWork& w, double& records) noexcept {
+        const std::size_t from = settled_to_[c], e = chunk_[c + 1];
+        if (from >= e) return;
+        wait_for_pairs(0, c, c, token, pair_sweep_done);
+        const double r = wall_clock();
+        add_pair_records(c, from, e);
+        records += wall_clock() - r;
+        walls_and_end(from, e, w, scratch_[c].checks);
+    }
+    /// The post-pair phase of chunk c when each thread owns one chunk, with no barrier after the
+    /// pair phase. The thread's own settled grains got their walls and end kick in its pair
+    /// sweep (settled_after_rows); here it finishes its own tail (tail_after_sweep), then the
+    /// next chunk's head of waiting grains (those reached from earlier chunks; chunk 0 has none, and the thread
+    /// before finishes them for the others) once the records they take are complete: their
+    /// records, walls and kick, while their force columns are in its cache. (When the next
+    /// thread kicked them itself, after a signal that their records were in, their force lines
+    /// came from the other core: 12 ns per grain against 2.5 for its settled grains on the
+    /// development VM, on the phase's critical path.) Each grain still gets its pair forces,
+    /// walls and kick in the same order; only the check sums of the waiting grains are added in
+    /// this chunk's. Its wait for the pair phases goes to the chunk's progress_wait.
+    void post_pair_overlapped(std::size_t c, std::uint64_t token, PostPairWork& w, double& records) noexcept {
+        const double a = wall_clock(), waited = scratch_[c].progress_wait;
+        ChunkScratch& sc = scratch_[c];
+        tail_after_sweep(c, token, w, records);
         if (c + 1 < chunk_.size() - 1) {
-            // the records of chunk c + 1 come from its own pair phase and from earlier chunks'
-            wait_for_pairs(0, c + 2, c, token);
+            // the records of chunk c + 1: its own (local, rows) and earlier chunks' remote ones
+            wait_for_pairs(0, c + 1, c, token, pair_sweep_done);
+            wait_progress(pairs_done_[c + 1], token, waiting_records_done, c);
             const double r = wall_clock();
-            add_pair_records(c + 1);
+            add_pair_records(c + 1, chunk_[c + 1], settled_from_[c + 1]);
             records += wall_clock() - r;
-            walls_and_end(chunk_[c + 1], settled_from_[c + 1]);
+            walls_and_end(chunk_[c + 1], settled_from_[c + 1], w, sc.checks);
         }
-        sc.wall_contacts = contacts;
-        sc.wall_excess = excess;
+        sc.wall_contacts = w.contacts;
+        sc.wall_excess = w.excess;
         sc.busy += (wall_clock() - a) - (sc.progress_wait - waited);
     }
     /// Seconds of chunk c's pair phase (waits excluded): busy, and what the chunks are balanced on.
@@ -1111,11 +1196,12 @@ private:
         scratch_[c].busy += seconds;
         scratch_[c].pair_busy += seconds;
     }
-    /// Wait until the pair phases of chunks [from, to) but `own` are done in the step with
-    /// `token` (the overlapped post-pair phase).
-    void wait_for_pairs(std::size_t from, std::size_t to, std::size_t own, std::uint64_t token) noexcept {
+    /// Wait until the pair phases of chunks [from, to) but `own` have reached `count` in the
+    /// step with `token` (the overlapped post-pair phase).
+    void wait_for_pairs(std::size_t from, std::size_t to, std::size_t own, std::uint64_t token,
+                        std::uint64_t count) noexcept {
         for (std::size_t d = from; d < to; ++d)
-            if (d != own) wait_progress(pairs_done_[d], token, 1, own);
+            if (d != own) wait_progress(pairs_done_[d], token, count, own);
     }
     /// Wait for another chunk's progress (token, count), timed into chunk own's progress_wait
     /// only when it would block.
@@ -1138,41 +1224,48 @@ private:
     struct AheadMeasures {
         PositionSums& sums;
         double& max2;
+        FrameSample& frame;
     };
     AheadMeasures start_ahead_measures(std::size_t c, unsigned parity) noexcept {
         PositionSums& sums = scratch_[c].checks.positions[position_slot_ ^ 1u];
         reset_position_sums(sums);
         double& max2 = scratch_[c].begin_max2[parity];
         max2 = 0.0;
-        return {sums, max2};
+        scratch_[c].frame = FrameSample{};
+        return {sums, max2, scratch_[c].frame};
     }
     /// The ahead begin pass of grains [from, to), in cache blocks: its positions summed into
-    /// `sums`, its largest squared displacement into `max2`.
+    /// `sums`, its largest squared displacement into `max2`, its frame sample into `frame`.
     void begin_blocks_ahead(std::size_t from, std::size_t to, double dt, const Domain& domain, PositionSums& sums,
-                            double& max2) noexcept {
-        for (std::size_t q = from; q < to; q += block_size)
-            begin_block(q, std::min(to, q + block_size), dt, domain, sums, false, &max2);
+                            double& max2, FrameSample& frame) noexcept {
+        for (std::size_t q = from; q < to; q += block_size) {
+            const std::size_t e = std::min(to, q + block_size);
+            begin_block(q, e, dt, domain, sums, false, &max2);
+            if constexpr (samples_frame) neighbours_.sample_frame(p_, domain, q, e, frame);
+        }
     }
     /// threads_begin_ahead: the pairs of chunk c with the chunk's begin pass ahead of its rows,
     /// by the thread that owns it (one chunk per thread). The chunk's tail grains first (rows of
     /// earlier chunks read them across the seam), then each block just before the rows that read
     /// it; the rows wait for the later chunks' progress where they read their grains. Each step
     /// publishes its progress under `token`. The chunk's largest displacement goes to
-    /// begin_max2[parity]. Returns the seconds of the begin pass.
-    template <unsigned Periodic>
+    /// begin_max2[parity]. after_rows(at, to) runs after the rows of each block [at, to) (whose
+    /// grains are begun). Returns the seconds of the begin pass.
+    template <unsigned Periodic, class AfterRows>
     double pair_rows_begun_ahead(const PairView& v, std::size_t c, double dt, const Domain& domain,
-                                 std::uint64_t token, unsigned parity) noexcept {
+                                 std::uint64_t token, unsigned parity, AfterRows&& after_rows) noexcept {
         const std::size_t C = chunk_.size() - 1;
         const std::size_t b = chunk_[c], e = chunk_[c + 1], near = near_end(c), tail = e - near;
         ChunkScratch& s = scratch_[c];
         const AheadMeasures m = start_ahead_measures(c, parity);
         PositionSums& sums = m.sums;  // (named: clang 14 cannot capture structured bindings)
         double& max2 = m.max2;
+        FrameSample& frame = m.frame;
         double t_begin = 0.0;
         auto wait_for = [&](std::size_t d, std::uint64_t count) { wait_progress(begun_in_[d], token, count, c); };
         auto begin_range = [&](std::size_t from, std::size_t to) {
             const double t = wall_clock();
-            begin_blocks_ahead(from, to, dt, domain, sums, max2);
+            begin_blocks_ahead(from, to, dt, domain, sums, max2, frame);
             t_begin += wall_clock() - t;
         };
         if (tail > 0) begin_range(near, e);
@@ -1204,6 +1297,7 @@ private:
                 std::lower_bound(first + kb, first + pair_chunk_[c + 1], to) - first);
             pair_rows<Periodic, true>(v, kb, ke, e, s, c);
             kb = ke;
+            after_rows(at, to);
         }
         if (near > begun_to) {
             begin_range(begun_to, near);
@@ -1393,9 +1487,10 @@ private:
             const std::size_t tail = ahead ? begin_tail_ : n;
             if (ahead && prof) ++profile_.begun_ahead;
             // the ahead begin pass of grains [from, to), in cache blocks, displacements measured
+            FrameSample frame;  // the frame estimate's sample (samples_frame), taken in the ahead begin
             auto begin_ahead_range = [&](std::size_t from, std::size_t to) {
                 const double tb = profile_now();
-                begin_blocks_ahead(from, to, dt, domain, next_positions, begin_max2_);
+                begin_blocks_ahead(from, to, dt, domain, next_positions, begin_max2_, frame);
                 t_begin += profile_now() - tb;
             };
             std::size_t begun_to = 0;  // the ahead begin has done [0, begun_to) and [tail, n)
@@ -1447,7 +1542,8 @@ private:
                 position_slot_ ^= 1u;
                 if constexpr (keeps_list<Neighbours>) {
                     const double tk = profile_now();
-                    neighbours_.keep(p_, domain);
+                    if constexpr (samples_frame) neighbours_.keep(std::as_const(frame), domain);
+                    else neighbours_.keep(p_, domain);
                     if (prof) profile_.neighbour_check += profile_now() - tk;
                 }
             }
@@ -1491,11 +1587,12 @@ private:
             // from every chunk's measures, after the barrier that ends the step
             const bool use_ahead = threads_begin_ahead();
             if (use_ahead && begun_in_.size() != C) begun_in_.resize(C);
-            // each thread owns one chunk and finishes the next chunk's waiting grains
-            // (post_pair_overlapped): the post-pair phase needs no barrier before it, only the
-            // pair phases of the chunks whose records it adds (pairs_done_)
-            const bool overlap = overlap_records_;  // (the chunks are one per thread: build_chunks)
-            if (overlap && pairs_done_.size() != C) pairs_done_.resize(C);
+            // when each thread owns one chunk (a full team), the post-pair phase needs no barrier
+            // before it (settled_after_rows, tail_after_sweep, post_pair_overlapped), only the
+            // pair sweeps of the chunks whose records it adds (pairs_done_)
+            if (pairs_done_.size() != C) pairs_done_.resize(C);
+            const auto team_size = static_cast<std::size_t>(options_.threads);
+            if (begins_ahead && verdict_read_.size() != team_size) verdict_read_.resize(team_size);
             bool ahead_failed = false;  // a step began ahead with a grain beyond the limit (a bug)
             double ahead_failed_max2 = 0.0;
 #pragma omp parallel num_threads(options_.threads)
@@ -1525,38 +1622,58 @@ private:
                             busy0 += scratch_[c].busy;
                             wait0 += scratch_[c].progress_wait;
                         }
+                    // with overlapped, the walls and end kick of the thread's settled grains run in
+                    // its pair sweep (settled_after_rows), those of the next chunk's waiting
+                    // grains after it (post_pair_overlapped), with no barrier between
+                    const bool overlapped = nt == C;
+                    const bool bound_next = use_ahead && end_step && step_begin_next;
+                    if (bound_next)
+                        for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift2[parity] = 0.0;
+                    // a step that went on from the verdict of the step before without a barrier
+                    // (next_ahead) resets its chunk's sums and overlaps, which every thread read
+                    // for that verdict: once every thread has read them
+                    if (step_ahead)
+                        for (std::size_t d = 0; d < nt; ++d)
+                            if (d != tid) wait_progress(verdict_read_[d], token - 1, 1, tid);
+                    PostPairWork work;
+                    work.end_step = end_step;
+                    work.check = step_check;
+                    if (overlapped && bound_next) work.drift2 = &scratch_[tid].next_drift2[parity];
+                    if (overlapped && end_step && step_check) start_end_sums(scratch_[tid].checks);
+                    const auto settled_post = settled_after_rows(tid, token, work);
+                    const auto no_post = [](std::size_t, std::size_t) {};
                     if (step_ahead && nt == C) {
                         const double a = wall_clock(), w = scratch_[tid].progress_wait;
-                        t_ahead = pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity);
+                        t_ahead = overlapped
+                                      ? pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity, settled_post)
+                                      : pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity, no_post);
                         add_pair_phase_time(tid, (wall_clock() - a) - (scratch_[tid].progress_wait - w));
                     } else {
                         if (step_ahead) {  // a smaller team than chunks: every chunk begins first
                             for (std::size_t c = tid; c < C; c += nt) {
-                                const auto [sums, max2] = start_ahead_measures(c, parity);
-                                begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, sums, max2);
+                                const AheadMeasures m = start_ahead_measures(c, parity);
+                                begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, m.sums, m.max2, m.frame);
                             }
                             wait_at_barrier();
                         }
                         for (std::size_t c = tid; c < C; c += nt) {
                             const double a = wall_clock();
                             if (!step_seeded) body_forces(chunk_[c], chunk_[c + 1]);
-                            pair_rows<Periodic, true>(v, c);
+                            if (overlapped) pair_rows_in_blocks<Periodic>(v, c, settled_post);
+                            else pair_rows<Periodic, true>(v, c);
                             add_pair_phase_time(c, wall_clock() - a);
                         }
                     }
                     const double t1 = wall_clock();
-                    const bool overlapped = overlap && nt == C;
-                    if (overlapped) pairs_done_[tid].publish(token, 1);
+                    const double in_sweep = work.walls + work.end;  // (profile) of the pair phase's time
+                    if (overlapped) pairs_done_[tid].publish(token, pair_sweep_done);
                     else wait_at_barrier();
                     const double t2 = wall_clock();
                     double records = 0.0, walls = 0.0, end = 0.0;
-                    const bool bound_next = use_ahead && end_step && step_begin_next;
-                    double* drift2 = nullptr;
-                    if (bound_next)
-                        for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift2 = 0.0;
                     if (overlapped) {
-                        if (bound_next) drift2 = &scratch_[tid].next_drift2;
-                        post_pair_overlapped(tid, token, end_step, step_check, records, walls, end, drift2);
+                        post_pair_overlapped(tid, token, work, records);
+                        walls = work.walls;
+                        end = work.end;
                     }
                     for (std::size_t c = tid; !overlapped && c < C; c += nt) {
                         const double a = wall_clock();
@@ -1564,7 +1681,7 @@ private:
                         const double b = wall_clock();
                         wall_forces(c);
                         const double d = wall_clock();
-                        if (end_step) finish_chunk(c, step_check, bound_next ? &scratch_[c].next_drift2 : nullptr);
+                        if (end_step) finish_chunk(c, step_check, bound_next ? &scratch_[c].next_drift2[parity] : nullptr);
                         const double e = wall_clock();
                         scratch_[c].busy += e - a;
                         records += b - a;
@@ -1578,7 +1695,7 @@ private:
                         // every chunk has begun: the step's positions are summed and the frame
                         // estimate follows them (as continue_in_region does after a begin pass);
                         // nobody reads either before the next barrier
-                        if (overlapped) wait_for_pairs(0, C, tid, token);  // every chunk's begin
+                        if (overlapped) wait_for_pairs(0, C, tid, token, pair_sweep_done);  // every chunk's begin
                         double max2 = 0.0;
                         for (std::size_t c = 0; c < C; ++c) max2 = std::max(max2, scratch_[c].begin_max2[parity]);
                         if constexpr (begins_ahead) {
@@ -1590,8 +1707,16 @@ private:
                         }
                         position_slot_ ^= 1u;
                         const double k0 = wall_clock();
-                        if constexpr (keeps_list<Neighbours>) neighbours_.keep(p_, domain);
-                        if (prof && tid == 0) profile_.neighbour_check += wall_clock() - k0;  // thread 0's timeline
+                        if constexpr (samples_frame) {
+                            FrameSample frame;  // every chunk's, sampled in its ahead begin pass
+                            for (std::size_t c = 0; c < C; ++c) frame.merge(scratch_[c].frame);
+                            neighbours_.keep(std::as_const(frame), domain);
+                        } else if constexpr (keeps_list<Neighbours>) {
+                            neighbours_.keep(p_, domain);
+                        }
+                        const double kept = wall_clock() - k0;
+                        if (overlapped) scratch_[tid].busy += kept;  // the bookkeeper's chunk carries it
+                        if (prof && tid == 0) profile_.neighbour_check += kept;  // thread 0's timeline
                     }
                     // the next step's begin pass, chunk by chunk, once every chunk passed its checks
                     const double t6 = wall_clock();
@@ -1613,10 +1738,11 @@ private:
                             double max2 = 0.0, next2 = 0.0;
                             for (std::size_t c = 0; c < C; ++c) {
                                 max2 = std::max(max2, scratch_[c].begin_max2[parity]);
-                                next2 = std::max(next2, scratch_[c].next_drift2);
+                                next2 = std::max(next2, scratch_[c].next_drift2[parity]);
                             }
                             next_ahead = !neighbours_.may_move_beyond_half_skin(max2, std::sqrt(next2), begin_shift_, domain);
                         }
+                        if (next_ahead) verdict_read_[tid].publish(token, 1);  // this thread's reads are done
                     }
                     const double t7 = wall_clock();
                     if (begin && !next_ahead) {
@@ -1637,7 +1763,7 @@ private:
                         profile_.thread_wait[tid] += wait1 - wait0;
                     }
                     if (tid == 0 && prof) {
-                        profile_.pairs += t1 - t0 - t_ahead;
+                        profile_.pairs += t1 - t0 - t_ahead - in_sweep;
                         profile_.pair_wait += t2 - t1;
                         profile_.pair_records += records;
                         profile_.walls += walls;
@@ -1670,7 +1796,10 @@ private:
                         if (tid == 0 && prof) profile_.begin_wait += wall_clock() - t8;
                     }
                     if (!next) {
-                        if (tid == 0) begun_ = begin;
+                        if (tid == 0) {
+                            begun_ = begin;
+                            balance_whole_step_ = overlapped;
+                        }
                         if (prof) profile_.thread_wait[tid] += waited;
                         break;
                     }
@@ -2006,10 +2135,11 @@ private:
     std::vector<std::uint8_t> touching_;  ///< scratch of the pair pass: pair k overlaps now
     std::vector<std::uint8_t> waits_for_records_;  ///< per particle (threaded pass; mark_waiting_particles)
     bool waits_marked_ = false;  ///< waits_for_records_ belongs to the current chunks and pair list
-    std::vector<std::size_t> settled_from_;  ///< per chunk: its grains from here on wait for no record
-    bool overlap_records_ = false;           ///< every chunk's waiting grains lie in its first half
+    std::vector<std::size_t> settled_from_;  ///< per chunk: the end of its head of waiting grains
+    std::vector<std::size_t> settled_to_;    ///< per chunk: the start of its tail of waiting grains
     std::vector<ProgressFlag> begun_in_;     ///< per chunk: how far its ahead begin pass is (threads_begin_ahead)
-    std::vector<ProgressFlag> pairs_done_;   ///< per chunk: its pair phase is done (count 1; overlapped post phase)
+    std::vector<ProgressFlag> pairs_done_;   ///< per chunk: its pair sweep's progress (overlapped post phase)
+    std::vector<ProgressFlag> verdict_read_;  ///< per thread: it has read the sums for a step's verdict
     std::uint64_t records_token_ = 0;        ///< tokens used by the threaded passes so far
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
@@ -2030,6 +2160,10 @@ private:
     /// the frame shift it was measured with
     double begin_max2_ = std::numeric_limits<double>::infinity();
     std::array<double, 3> begin_shift_{};
+    /// The last threaded pass had one barrier per step (a full team): the chunks are balanced
+    /// on their whole busy time; else on the pair phase's (the barrier after it makes its
+    /// imbalance a loss of its own)
+    bool balance_whole_step_ = false;
     bool chunk_times_valid_ = false;   ///< scratch_[c].pair_busy measured over the current chunks
     StepProfile profile_;
     std::size_t step_ = 0;

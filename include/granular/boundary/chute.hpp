@@ -40,7 +40,7 @@ public:
         const ParticleColumns c = p.columns();
         for (std::size_t i = b; i < e; ++i) wrap_particle(c, i);
     }
-    void wrap_particle(const ParticleColumns& c, std::size_t i) const noexcept {
+    [[gnu::always_inline]] void wrap_particle(const ParticleColumns& c, std::size_t i) const noexcept {
         const double L = length_;
         c.x[i] += c.x[i] < 0.0 ? L : 0.0;
         c.x[i] -= c.x[i] >= L ? L : 0.0;
@@ -74,7 +74,7 @@ public:
         const ParticleColumns c = p.columns();
         for (std::size_t i = b; i < e; ++i) wrap_particle(c, i);
     }
-    void wrap_particle(const ParticleColumns& c, std::size_t i) const noexcept {
+    [[gnu::always_inline]] void wrap_particle(const ParticleColumns& c, std::size_t i) const noexcept {
         c.x[i] -= l_.x * std::floor(c.x[i] / l_.x);
         c.y[i] -= l_.y * std::floor(c.y[i] / l_.y);
         c.z[i] -= l_.z * std::floor(c.z[i] / l_.z);
@@ -97,7 +97,7 @@ public:
     [[nodiscard]] std::span<const Wall> walls() const noexcept { return {&floor_, 1}; }
     void wrap(ParticleData&) const noexcept {}
     void wrap(ParticleData&, std::size_t, std::size_t) const noexcept {}
-    void wrap_particle(const ParticleColumns&, std::size_t) const noexcept {}
+    [[gnu::always_inline]] void wrap_particle(const ParticleColumns&, std::size_t) const noexcept {}
 
 private:
     Vec3 g_;

@@ -147,8 +147,11 @@ inline double kick_drift(ParticleData& p, double h, double dt, std::size_t b, st
                                                p.tx.data() + b, p.ty.data() + b, p.tz.data() + b,
                                                p.inv_mass.data() + b, p.inv_inertia.data() + b, h, dt, e - b);
 }
-/// v += h F / m and w += h T / I for grain i alone (the per-grain forms below).
-inline void kick_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
+/// v += h F / m and w += h T / I for grain i alone (the per-grain forms below). The per-grain
+/// forms are always inlined: the simulator calls them inside `omp simd` loops, where a call
+/// left out of line runs one grain at a time (GCC 12 left this one out of line once its caller
+/// grew: the begin pass took 2.3x as long at 1.5e5 grains).
+[[gnu::always_inline]] inline void kick_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
     c.vx[i] += h * c.inv_mass[i] * c.fx[i];
     c.vy[i] += h * c.inv_mass[i] * c.fy[i];
     c.vz[i] += h * c.inv_mass[i] * c.fz[i];
@@ -157,7 +160,7 @@ inline void kick_particle(const ParticleColumns& c, std::size_t i, double h) noe
     c.wz[i] += h * c.inv_inertia[i] * c.tz[i];
 }
 /// x += h v for grain i alone.
-inline void drift_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
+[[gnu::always_inline]] inline void drift_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
     c.x[i] += h * c.vx[i];
     c.y[i] += h * c.vy[i];
     c.z[i] += h * c.vz[i];
@@ -169,17 +172,17 @@ struct VelocityVerlet {
     static constexpr int order = 2;
     /// begin_step of grain i alone (kick by dt/2, drift by dt), for the simulator's fused
     /// loops: the operations of the ranged begin_step, so the same bits.
-    static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+    [[gnu::always_inline]] static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, 0.5 * dt);
         detail::drift_particle(c, i, dt);
     }
     /// end_step of grain i alone (kick by dt/2).
-    static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+    [[gnu::always_inline]] static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, 0.5 * dt);
     }
     /// After end_particle: the squared drift of grain i in the next begin_particle with the
     /// same force, |dt (v + dt/2 F/m)|^2 (up to rounding; end_step_drift2's quantity).
-    static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+    [[gnu::always_inline]] static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         const double h = 0.5 * dt;
         const double nx = c.vx[i] + h * c.inv_mass[i] * c.fx[i], ny = c.vy[i] + h * c.inv_mass[i] * c.fy[i],
                      nz = c.vz[i] + h * c.inv_mass[i] * c.fz[i];
@@ -203,15 +206,15 @@ struct VelocityVerlet {
 struct SymplecticEuler {
     static constexpr int order = 1;
     /// begin_step of grain i alone (x += dt v), for the simulator's fused loops.
-    static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+    [[gnu::always_inline]] static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::drift_particle(c, i, dt);
     }
     /// end_step of grain i alone (kick by dt).
-    static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+    [[gnu::always_inline]] static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, dt);
     }
     /// After end_particle: the squared drift of grain i in the next begin_particle, |dt v|^2.
-    static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+    [[gnu::always_inline]] static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         return dt * dt * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
     }
     void begin_step(ParticleData& p, double dt) const noexcept { detail::drift(p, dt); }

@@ -3,6 +3,7 @@
 // all-pairs reference). A policy fills a PairList with every pair that may be in contact:
 // at least all pairs with |x_i - x_j| < r_i + r_j (minimum image on periodic axes).
 #include <concepts>
+#include <utility>
 #include <cstddef>
 
 #include "granular/domain.hpp"
@@ -51,6 +52,17 @@ concept PointwiseNeighbourSearch =
     AheadNeighbourSearch<N> && requires(const N& cn, const ParticleData& p, const Domain& d, std::size_t i, double x) {
         { cn.has_reference(p) } -> std::same_as<bool>;
         { cn.displacements(d)(i, x, x, x) } -> std::same_as<double>;
+    };
+
+/// A neighbour search whose no-rebuild update can take its frame estimate's sample from ranges
+/// sampled inside the simulator's passes, while the grains are in cache: sample_frame over
+/// ranges that cover every particle, merged, then keep(sample, d) = keep(p, d); optional.
+template <class N>
+concept SampledKeepNeighbourSearch =
+    requires(N& n, const N& cn, const ParticleData& p, const Domain& d, std::size_t b, typename N::FrameSample& s) {
+        cn.sample_frame(p, d, b, b, s);
+        n.keep(std::as_const(s), d);
+        s.merge(std::as_const(s));
     };
 
 } // namespace granular

@@ -32,6 +32,8 @@ namespace granular {
 inline constexpr double default_verlet_skin = 0.03;
 
 class VerletList {
+    static constexpr double inf = std::numeric_limits<double>::infinity();
+
 public:
     /// skin [D] in (0, 5]: beyond a few diameters the list grows like the cube of the skin
     explicit VerletList(double skin = default_verlet_skin) : skin_(skin) {
@@ -59,6 +61,55 @@ public:
     /// knows, from moved_beyond_half_skin over all particles): the list stays, the frame
     /// estimate follows the flow. Never rebuilds, never throws.
     void keep(const ParticleData& p, const Domain& d) noexcept { estimate_shift(p, d); }
+    /// The frame estimate's sample (every sample_stride-th particle: index i = 0 mod the
+    /// stride) of particles [b, e): per axis the smallest and largest deviation from the shift
+    /// in use. Samples of disjoint ranges merge, in any order, into the sample of their union
+    /// (a threaded or cache-blocked pass samples each range while it is in cache).
+    struct FrameSample {
+        std::array<double, 3> lo{inf, inf, inf}, hi{-inf, -inf, -inf};
+        void merge(const FrameSample& o) noexcept {
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], o.lo[a]);
+                hi[a] = std::max(hi[a], o.hi[a]);
+            }
+        }
+    };
+    /// Every this many particles enter the shift estimate; prime, so that the sample does not
+    /// alias with the period of the spatial sort.
+    static constexpr std::size_t sample_stride = 61;
+    void sample_frame(const ParticleData& p, const Domain& d, std::size_t b, std::size_t e,
+                      FrameSample& sample) const noexcept {
+        const auto L = d.periods();
+        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
+        const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
+        const std::size_t start = (b + sample_stride - 1) / sample_stride * sample_stride;
+        for (int a = 0; a < 3; ++a) {
+            if (!d.periodic[a] || !shift_allowed_[a]) continue;
+            double lo = sample.lo[a], hi = sample.hi[a];
+            const double* x = coord[a]->data();
+            const float* x0 = ref[a]->data();
+            for (std::size_t i = start; i < e; i += sample_stride) {
+                const double dev =
+                    wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
+                lo = std::min(lo, dev);
+                hi = std::max(hi, dev);
+            }
+            sample.lo[a] = lo;
+            sample.hi[a] = hi;
+        }
+    }
+    /// keep() from the merged sample of every particle (sample_frame over ranges that cover
+    /// them all, taken at the positions keep() would read; the shift unchanged since).
+    void keep(const FrameSample& sample, const Domain& d) noexcept {
+        const auto L = d.periods();
+        for (int a = 0; a < 3; ++a) {
+            if (!d.periodic[a] || !shift_allowed_[a] || !(sample.lo[a] <= sample.hi[a])) continue;  // (no sample)
+            const double now = predicted_[a] + 0.5 * (sample.lo[a] + sample.hi[a]);
+            predicted_[a] = 2.0 * now - last_[a];
+            last_[a] = now;
+            shift_[a] = predicted_[a] - L[a] * std::nearbyint(predicted_[a] / L[a]);  // |U| <= L/2
+        }
+    }
     /// The frame shift U [D] the next rebuild test subtracts (zero on non-periodic axes).
     [[nodiscard]] const std::array<double, 3>& frame_shift() const noexcept { return shift_; }
     /// Axes along which the test may use a frame shift (it also needs the axis periodic). A
@@ -97,7 +148,7 @@ public:
         const float *x0, *y0, *z0;
         double ux, uy, uz;              ///< frame shift (0 on non-periodic axes)
         double Lx, Ly, Lz, hx, hy, hz;  ///< periods and half periods (infinite on non-periodic axes)
-        [[nodiscard]] double operator()(std::size_t i, double x, double y, double z) const noexcept {
+        [[nodiscard, gnu::always_inline]] double operator()(std::size_t i, double x, double y, double z) const noexcept {
             // minimum image on periodic axes; with an infinite period the difference stays
             // as it is (no branch on the axis, so that the loops vectorise)
             const double dx = wrapped_difference<true>(x - static_cast<double>(x0[i]) - ux, Lx, hx),
@@ -155,33 +206,14 @@ public:
 
 private:
     void reset_frame() noexcept { shift_ = predicted_ = last_ = {0.0, 0.0, 0.0}; }
-    /// Every this many particles enter the shift estimate; prime, so that the sample does not
-    /// alias with the period of the spatial sort.
-    static constexpr std::size_t sample_stride = 61;
     /// Shift for the next test: per periodic axis, the displacement of the flow now (the
     /// shift this step's test used, corrected by the midrange of the deviations of every 61st
     /// particle from it), extrapolated by one step. The flow's displacement is kept unwrapped
     /// (the deviations are small, so a drift past L/2 is followed); the test gets it wrapped.
     void estimate_shift(const ParticleData& p, const Domain& d) noexcept {
-        const auto L = d.periods();
-        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
-        const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
-        for (int a = 0; a < 3; ++a) {
-            if (!d.periodic[a] || !shift_allowed_[a] || p.size() == 0) continue;
-            double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-            const double* x = coord[a]->data();
-            const float* x0 = ref[a]->data();
-            for (std::size_t i = 0; i < p.size(); i += sample_stride) {
-                const double dev =
-                    wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
-                lo = std::min(lo, dev);
-                hi = std::max(hi, dev);
-            }
-            const double now = predicted_[a] + 0.5 * (lo + hi);
-            predicted_[a] = 2.0 * now - last_[a];
-            last_[a] = now;
-            shift_[a] = predicted_[a] - L[a] * std::nearbyint(predicted_[a] / L[a]);  // |U| <= L/2
-        }
+        FrameSample sample;
+        sample_frame(p, d, 0, p.size(), sample);
+        keep(sample, d);
     }
 
     /// Reference positions in single precision (12 B per particle instead of 24). Rounding
@@ -223,5 +255,6 @@ private:
 static_assert(RangedNeighbourSearch<VerletList>);
 static_assert(AheadNeighbourSearch<VerletList>);
 static_assert(PointwiseNeighbourSearch<VerletList>);
+static_assert(SampledKeepNeighbourSearch<VerletList>);
 
 } // namespace granular
