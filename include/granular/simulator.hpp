@@ -212,15 +212,15 @@ private:
     static constexpr bool keeps_list = RangedNeighbourSearch<N> && requires(N& n, const ParticleData& p, const Domain& d) {
         { n.keep(p, d) } noexcept;
     };
-    /// Inside the threaded force pass, by one thread, between two steps of one parallel region
-    /// (the next step needs no rebuild, sort or new wall lists): the end of step `step_`, as
-    /// advance() does it after its force pass (its checks passed), and the no-rebuild update
-    /// of the neighbour search for the next one (a Verlet list's frame estimate). The other
-    /// threads go on with the next step's pairs meanwhile: none of this is read before the
-    /// next barrier.
+    /// Inside the threaded force pass, by thread 0, between two steps of one parallel region
+    /// (the next step needs no rebuild, sort or new wall lists), after the begin pass: the end
+    /// of step `step_`, as advance() does it after its force pass (its checks passed; the
+    /// check's kinetic energy is kept by the caller, before the other threads may reset their
+    /// sums), and the no-rebuild update of the neighbour search for the next one (a Verlet
+    /// list's frame estimate). The other threads go on with the next step's pairs meanwhile:
+    /// none of this is read before the next barrier.
     void continue_in_region(const Domain& domain) noexcept {
         const double t0 = profile_now();
-        if (check_step(step_)) accept_checked_step();
         ++step_;
         time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
         position_slot_ ^= 1u;  // the begin pass summed the new positions
@@ -1592,7 +1592,7 @@ private:
             // pair sweeps of the chunks whose records it adds (pairs_done_)
             if (pairs_done_.size() != C) pairs_done_.resize(C);
             const auto team_size = static_cast<std::size_t>(options_.threads);
-            if (begins_ahead && verdict_read_.size() != team_size) verdict_read_.resize(team_size);
+            if (verdict_read_.size() != team_size) verdict_read_.resize(team_size);
             bool ahead_failed = false;  // a step began ahead with a grain beyond the limit (a bug)
             double ahead_failed_max2 = 0.0;
 #pragma omp parallel num_threads(options_.threads)
@@ -1607,6 +1607,17 @@ private:
                     const double w = wall_clock();
                     barrier.arrive_and_wait(team);
                     waited += wall_clock() - w;
+                };
+                // On with the step after `step` in the region: every thread has read that step's
+                // sums and the kept kinetic energy for its verdict; thread 0 then keeps the
+                // step's energy (accept_checked_step; it waits for the others' reads of the old
+                // one) and says so. The next step resets a chunk's sums only after all of this.
+                auto verdict_done = [this, me = static_cast<std::size_t>(tid), team](std::uint64_t token, std::size_t step) {
+                    if (me == 0) {
+                        for (std::size_t d = 1; d < team; ++d) wait_progress(verdict_read_[d], token, 1, 0);
+                        if (check_step(step)) accept_checked_step();
+                    }
+                    verdict_read_[me].publish(token, 1);
                 };
                 for (std::size_t s = 0;; ++s) {
                     // every phase is timed: the chunks' busy times rebalance them at the next
@@ -1629,10 +1640,10 @@ private:
                     const bool bound_next = use_ahead && end_step && step_begin_next;
                     if (bound_next)
                         for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift2[parity] = 0.0;
-                    // a step that went on from the verdict of the step before without a barrier
-                    // (next_ahead) resets its chunk's sums and overlaps, which every thread read
-                    // for that verdict: once every thread has read them
-                    if (step_ahead)
+                    // a step after the first of the region resets its chunk's sums and overlaps,
+                    // which every thread read for the verdict of the step before, and thread 0
+                    // for the kinetic energy it keeps: once they have (verdict_done)
+                    if (s > 0)
                         for (std::size_t d = 0; d < nt; ++d)
                             if (d != tid) wait_progress(verdict_read_[d], token - 1, 1, tid);
                     PostPairWork work;
@@ -1742,7 +1753,6 @@ private:
                             }
                             next_ahead = !neighbours_.may_move_beyond_half_skin(max2, std::sqrt(next2), begin_shift_, domain);
                         }
-                        if (next_ahead) verdict_read_[tid].publish(token, 1);  // this thread's reads are done
                     }
                     const double t7 = wall_clock();
                     if (begin && !next_ahead) {
@@ -1774,8 +1784,8 @@ private:
                         if (overlapped) ++profile_.post_without_barrier;
                     }
                     if (next_ahead) {  // on with the next step: no begin pass, no rebuild test here
+                        verdict_done(token, first_step + s);
                         if (tid == 0) {
-                            if (check_step(first_step + s)) accept_checked_step();
                             ++step_;
                             time_ = static_cast<double>(step_) * options_.time_step + time_origin_;
                             if (prof) ++profile_.steps;
@@ -1803,6 +1813,7 @@ private:
                         if (prof) profile_.thread_wait[tid] += waited;
                         break;
                     }
+                    verdict_done(token, first_step + s);
                     if (tid == 0) {
                         continue_in_region(domain);
                         ++continued;
