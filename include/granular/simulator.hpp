@@ -932,18 +932,20 @@ private:
     void pair_rows_in_blocks(const PairView& v, std::size_t c, AfterRows&& after_rows) noexcept {
         ChunkScratch& s = scratch_[c];
         start_chunk_pairs(s);
-        const auto* first = pairs_.first.data();
-        const std::size_t e = chunk_[c + 1];
         std::size_t kb = pair_chunk_[c];
-        for (std::size_t at = chunk_[c]; at < e; at += block_size) {
-            const std::size_t to = std::min(e, at + block_size);
-            const auto ke = static_cast<std::size_t>(
-                std::lower_bound(first + kb, first + pair_chunk_[c + 1], to) - first);
-            pair_rows<Periodic, true>(v, kb, ke, e, s, c);
-            kb = ke;
-            after_rows(at, to);
-        }
+        for (std::size_t at = chunk_[c]; at < chunk_[c + 1]; at += block_size) kb = block_rows<Periodic>(v, c, at, kb, after_rows);
         finish_springs(s, c);
+    }
+    /// The rows of chunk c's block from grain `at` (block_size grains, or to the chunk's end),
+    /// its pairs from kb on, then after_rows(at, end of the block); returns the next block's kb.
+    template <unsigned Periodic, class AfterRows>
+    std::size_t block_rows(const PairView& v, std::size_t c, std::size_t at, std::size_t kb, AfterRows& after_rows) noexcept {
+        const std::size_t e = chunk_[c + 1], to = std::min(e, at + block_size);
+        const auto* first = pairs_.first.data();
+        const auto ke = static_cast<std::size_t>(std::lower_bound(first + kb, first + pair_chunk_[c + 1], to) - first);
+        pair_rows<Periodic, true>(v, kb, ke, e, scratch_[c], c);
+        after_rows(at, to);
+        return ke;
     }
     /// A chunk's pair evaluation starts: no records, contacts or overlap yet, springs from the start.
     static void start_chunk_pairs(ChunkScratch& s) noexcept {
@@ -1115,7 +1117,7 @@ private:
     }
 
     /// What the overlapped post-pair work of one thread gathers (the walls and end kicks of its
-    /// chunk's settled grains in its pair sweep, and of the next chunk's waiting grains after
+    /// chunk's settled grains in its pair sweep, of its tail and of the next chunk's head after
     /// it): wall contacts, overlap excess, and (profile) seconds of walls and end kicks.
     struct PostPairWork {
         bool end_step = false, check = false;
@@ -1166,14 +1168,14 @@ private:
     /// The post-pair phase of chunk c when each thread owns one chunk, with no barrier after the
     /// pair phase. The thread's own settled grains got their walls and end kick in its pair
     /// sweep (settled_after_rows); here it finishes its own tail (tail_after_sweep), then the
-    /// next chunk's head of waiting grains (those reached from earlier chunks; chunk 0 has none, and the thread
-    /// before finishes them for the others) once the records they take are complete: their
-    /// records, walls and kick, while their force columns are in its cache. (When the next
-    /// thread kicked them itself, after a signal that their records were in, their force lines
-    /// came from the other core: 12 ns per grain against 2.5 for its settled grains on the
-    /// development VM, on the phase's critical path.) Each grain still gets its pair forces,
-    /// walls and kick in the same order; only the check sums of the waiting grains are added in
-    /// this chunk's. Its wait for the pair phases goes to the chunk's progress_wait.
+    /// next chunk's head of waiting grains (chunk 0 has none; the thread before finishes the
+    /// others' heads) once the records they take are complete: their records, walls and kick,
+    /// while their force columns are in its cache. (When the next thread kicked them itself,
+    /// after a signal that their records were in, their force lines came from the other core:
+    /// 12 ns per grain against 2.5 for its settled grains on the development VM, on the phase's
+    /// critical path.) Each grain still gets its pair forces, walls and kick in the same order;
+    /// only the check sums of the head are added in this chunk's. Its waits for the pair sweeps
+    /// go to the chunk's progress_wait.
     void post_pair_overlapped(std::size_t c, std::uint64_t token, PostPairWork& w, double& records) noexcept {
         const double a = wall_clock(), waited = scratch_[c].progress_wait;
         ChunkScratch& sc = scratch_[c];
@@ -1274,7 +1276,6 @@ private:
             for (std::size_t d = c + 1; d < C; ++d)
                 if (chunk_[d + 1] > begin_tail_) wait_for(d, chunk_[d + 1] - near_end(d));
         start_chunk_pairs(s);
-        const auto* first = pairs_.first.data();
         const std::size_t* need = begin_need_.data() + begin_block_at_[c];
         std::size_t begun_to = b, waited_to = e, kb = pair_chunk_[c];
         for (std::size_t q = 0, at = b; at < e; ++q, at += block_size) {
@@ -1292,12 +1293,7 @@ private:
                 }
                 waited_to = reach;
             }
-            const std::size_t to = std::min(e, at + block_size);
-            const auto ke = static_cast<std::size_t>(
-                std::lower_bound(first + kb, first + pair_chunk_[c + 1], to) - first);
-            pair_rows<Periodic, true>(v, kb, ke, e, s, c);
-            kb = ke;
-            after_rows(at, to);
+            kb = block_rows<Periodic>(v, c, at, kb, after_rows);
         }
         if (near > begun_to) {
             begin_range(begun_to, near);
