@@ -1598,6 +1598,7 @@ private:
                 bool step_ahead = false;  // this step's begin pass runs in its pair sweep
                 double waited = 0.0;  // (profile) this thread's seconds at the barriers
                 const auto team = nt;  // clang 14 cannot capture a structured binding
+                const bool overlapped = nt == C;  // one chunk per thread: no barrier after the pairs
                 auto wait_at_barrier = [&barrier, &waited, team, prof] {
                     if (!prof) return barrier.arrive_and_wait(team);
                     const double w = wall_clock();
@@ -1629,10 +1630,9 @@ private:
                             busy0 += scratch_[c].busy;
                             wait0 += scratch_[c].progress_wait;
                         }
-                    // with overlapped, the walls and end kick of the thread's settled grains run in
-                    // its pair sweep (settled_after_rows), those of the next chunk's waiting
-                    // grains after it (post_pair_overlapped), with no barrier between
-                    const bool overlapped = nt == C;
+                    // with a full team (overlapped), the walls and end kick of the thread's settled
+                    // grains run in its pair sweep (settled_after_rows), those of its tail and of
+                    // the next chunk's head after it (post_pair_overlapped), with no barrier between
                     const bool bound_next = use_ahead && end_step && step_begin_next;
                     if (bound_next)
                         for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift2[parity] = 0.0;
@@ -1648,12 +1648,9 @@ private:
                     if (overlapped && bound_next) work.drift2 = &scratch_[tid].next_drift2[parity];
                     if (overlapped && end_step && step_check) start_end_sums(scratch_[tid].checks);
                     const auto settled_post = settled_after_rows(tid, token, work);
-                    const auto no_post = [](std::size_t, std::size_t) {};
-                    if (step_ahead && nt == C) {
+                    if (step_ahead && overlapped) {
                         const double a = wall_clock(), w = scratch_[tid].progress_wait;
-                        t_ahead = overlapped
-                                      ? pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity, settled_post)
-                                      : pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity, no_post);
+                        t_ahead = pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity, settled_post);
                         add_pair_phase_time(tid, (wall_clock() - a) - (scratch_[tid].progress_wait - w));
                     } else {
                         if (step_ahead) {  // a smaller team than chunks: every chunk begins first

@@ -60,7 +60,11 @@ public:
     /// update() when no particle moved beyond skin/2 and the list is current (the caller
     /// knows, from moved_beyond_half_skin over all particles): the list stays, the frame
     /// estimate follows the flow. Never rebuilds, never throws.
-    void keep(const ParticleData& p, const Domain& d) noexcept { estimate_shift(p, d); }
+    void keep(const ParticleData& p, const Domain& d) noexcept {
+        FrameSample sample;
+        sample_frame(p, d, 0, p.size(), sample);
+        keep(sample, d);
+    }
     /// The frame estimate's sample (every sample_stride-th particle: index i = 0 mod the
     /// stride) of particles [b, e): per axis the smallest and largest deviation from the shift
     /// in use. Samples of disjoint ranges merge, in any order, into the sample of their union
@@ -99,7 +103,11 @@ public:
         }
     }
     /// keep() from the merged sample of every particle (sample_frame over ranges that cover
-    /// them all, taken at the positions keep() would read; the shift unchanged since).
+    /// them all, taken at the positions keep() would read; the shift unchanged since). Shift
+    /// for the next test: per periodic axis, the displacement of the flow now (the shift this
+    /// step's test used, corrected by the midrange of the sampled deviations from it),
+    /// extrapolated by one step. The flow's displacement is kept unwrapped (the deviations are
+    /// small, so a drift past L/2 is followed); the test gets it wrapped.
     void keep(const FrameSample& sample, const Domain& d) noexcept {
         const auto L = d.periods();
         for (int a = 0; a < 3; ++a) {
@@ -206,16 +214,6 @@ public:
 
 private:
     void reset_frame() noexcept { shift_ = predicted_ = last_ = {0.0, 0.0, 0.0}; }
-    /// Shift for the next test: per periodic axis, the displacement of the flow now (the
-    /// shift this step's test used, corrected by the midrange of the deviations of every 61st
-    /// particle from it), extrapolated by one step. The flow's displacement is kept unwrapped
-    /// (the deviations are small, so a drift past L/2 is followed); the test gets it wrapped.
-    void estimate_shift(const ParticleData& p, const Domain& d) noexcept {
-        FrameSample sample;
-        sample_frame(p, d, 0, p.size(), sample);
-        keep(sample, d);
-    }
-
     /// Reference positions in single precision (12 B per particle instead of 24). Rounding
     /// moves a reference by at most |x| 2^-24 per axis, so the test rebuilds when the computed
     /// displacement exceeds skin/2 - eps, eps = 2^-24 |(max|x|, max|y|, max|z|)|: it never
