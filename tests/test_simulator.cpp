@@ -14,6 +14,7 @@
 #include <granular/chute.hpp>
 #include <granular/random.hpp>
 
+#include "../benchmarks/chute_cell.hpp"
 #include "support/settling_bed.hpp"
 
 #ifdef _OPENMP
@@ -564,6 +565,68 @@ TEST_CASE("restore continues bit-identically to an uninterrupted run", "[restart
     ParticleData wrong = p;
     wrong.x.pop_back();
     CHECK_THROWS(b.restore(p, pairs, {}, step, time));
+}
+
+TEST_CASE("threads give the serial bits across the restart of their progress tokens", "[determinism][threads]") {
+    // The threaded step's progress flags hold (step token << 32 | count): the tokens start again
+    // from 1, with every flag reset, before they would wrap (a region takes a token per step it
+    // may run). Start two threads 150 tokens before the limit: of 400 steps of the shared
+    // flowing state (three rebuilds), run 100 at a time, the second 100 would pass it.
+    auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+    auto make = [&setup](int threads) {
+        SimulationOptions o;
+        o.time_step = 2e-5;
+        o.threads = threads;
+        return ChuteSimulation(setup.state.particles, ChuteBoundary(setup.length, setup.width, setup.angle),
+                               setup.materials, o, VerletList());
+    };
+    auto a = make(1);
+    auto b = make(2);
+    b.progress_tokens() = ProgressTokens(ProgressFlag::max_token - 150);
+    for (int k = 0; k < 4; ++k) {
+        a.run(100);
+        b.run(100);
+    }
+    REQUIRE(a.neighbours().rebuild_count() >= 3);
+    CHECK(b.progress_tokens().restarts() == 1);
+    CHECK(b.progress_tokens().used() <= 300);
+    check_same_state(a, b);
+}
+
+TEST_CASE("two threads give the serial bits in every one of many short runs", "[determinism][threads]") {
+    // A race between the threads shows in a few runs of a hundred, not in every run: 324ceed
+    // (a chunk's check sums reset while thread 0 could still read them for the kinetic energy
+    // it keeps) failed 1-18 of 100 runs of these 2 000 steps with a false "kinetic-energy
+    // blow-up" or other bits. 150 runs of a short periodic cell (859 grains, cut from the shared
+    // flowing state), each from the same start, against the serial run.
+    auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+    const ParticleData cell = bench::resize_cell(setup.state.particles, setup.length, 0.125);
+    auto make = [&](int threads) {
+        SimulationOptions o;
+        o.time_step = 2e-5;
+        o.threads = threads;
+        return ChuteSimulation(cell, ChuteBoundary(setup.length * 0.125, setup.width, setup.angle), setup.materials,
+                               o, VerletList());
+    };
+    constexpr std::size_t steps = 2000;
+    auto a = make(1);
+    a.run(steps);
+    REQUIRE(a.contact_count() > 20);
+    int failed = 0, thrown = 0;
+    for (int r = 0; r < 150; ++r) {
+        auto b = make(2);
+        try {
+            b.run(steps);
+            if (b.particles().x != a.particles().x || b.particles().wz != a.particles().wz ||
+                b.pairs().history() != a.pairs().history())
+                ++failed;
+        } catch (const std::exception& e) {
+            ++thrown;
+            WARN("run " << r << ": " << e.what());
+        }
+    }
+    CHECK(failed == 0);
+    CHECK(thrown == 0);
 }
 
 TEST_CASE("a fault between two rebuilds of a threaded run is reported at its own step", "[checks][threads]") {

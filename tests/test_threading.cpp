@@ -114,3 +114,67 @@ TEST_CASE("work shares converge to the threads' speeds", "[threads][balance]") {
                                                              "shares (allowed: one of each per share)"));
     }
 }
+
+TEST_CASE("progress flag: a later step's progress compares greater, and reset forgets it", "[threads]") {
+    ProgressFlag flag;
+    CHECK_FALSE(flag.reached(1, 0 + 1));
+    flag.publish(7, 100);
+    CHECK(flag.reached(7, 100));
+    CHECK(flag.reached(7, 99));
+    CHECK(flag.reached(6, ProgressFlag::max_count));  // any count of an earlier step
+    CHECK_FALSE(flag.reached(7, 101));
+    CHECK_FALSE(flag.reached(8, 0));
+    // the largest token with the largest count
+    flag.publish(ProgressFlag::max_token, ProgressFlag::max_count);
+    CHECK(flag.reached(ProgressFlag::max_token, ProgressFlag::max_count));
+    CHECK(flag.reached(ProgressFlag::max_token - 1, ProgressFlag::max_count));
+    flag.reset();
+    CHECK_FALSE(flag.reached(1, 0));
+    CHECK(flag.reached(0, 0));
+    // wait_for returns once another thread publishes
+    std::thread other([&flag] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        flag.publish(3, 2);
+    });
+    flag.wait_for(3, 2);
+    CHECK(flag.reached(3, 2));
+    other.join();
+}
+
+TEST_CASE("progress tokens start again, with the flags reset, before they would wrap", "[threads]") {
+    int resets = 0;
+    auto reset = [&resets] { ++resets; };
+    ProgressTokens tokens;
+    CHECK(tokens.begin_region(10, reset) == 1);
+    tokens.end_region(4);  // the region ended after 4 of its 10 steps
+    CHECK(tokens.begin_region(10, reset) == 5);
+    tokens.end_region(10);
+    CHECK(resets == 0);
+    // a region that fits below the limit exactly, then one that does not
+    ProgressTokens late(ProgressFlag::max_token - 10);
+    CHECK(late.begin_region(10, reset) == ProgressFlag::max_token - 9);
+    late.end_region(10);
+    CHECK(late.used() == ProgressFlag::max_token);
+    CHECK(resets == 0);
+    CHECK(late.begin_region(1, reset) == 1);
+    CHECK(resets == 1);
+    CHECK(late.restarts() == 1);
+    // the longest region from anywhere: its last token stays at or below the limit
+    ProgressTokens any(ProgressFlag::max_token - ProgressTokens::max_region_steps + 1);
+    const auto first = any.begin_region(ProgressTokens::max_region_steps, reset);
+    CHECK(first + ProgressTokens::max_region_steps - 1 <= ProgressFlag::max_token);
+}
+
+TEST_CASE("progress flag: progress that goes back is reported", "[threads]") {
+    ProgressFlag flag;
+    flag.publish(5, 3);
+    flag.publish(5, 3);  // the same progress again is not going back
+    flag.publish(6, 0);
+    CHECK_FALSE(flag.went_back());
+    flag.publish(5, 10);  // an earlier step's: a token reused without reset
+    CHECK(flag.went_back());
+    flag.reset();
+    CHECK_FALSE(flag.went_back());
+    flag.publish(1, 0);
+    CHECK_FALSE(flag.went_back());
+}

@@ -270,6 +270,9 @@ public:
     [[nodiscard]] std::size_t wall_contact_count() const noexcept { return wall_contacts_; }
     /// Time per phase of the steps since the last reset_profile() (with options.profile).
     [[nodiscard]] const StepProfile& profile() const noexcept { return profile_; }
+    /// The threaded step's progress tokens (one per step of a parallel region); exposed so that
+    /// tests can start them near their limit.
+    [[nodiscard]] ProgressTokens& progress_tokens() noexcept { return tokens_; }
     void reset_profile() noexcept { profile_ = StepProfile{}; }
     /// Smallest contact duration over the species pairs and walls present [sqrt(D/g)].
     [[nodiscard]] double shortest_contact_duration() const noexcept { return shortest_tc_; }
@@ -1570,7 +1573,13 @@ private:
             // the chunks may have been reset without a rebuild (begin_step_pass)
             if (!waits_marked_) mark_waiting_particles();
             TeamBarrier barrier;  // shared by the team
-            const std::uint64_t first_token = records_token_ + 1;  // one token per step of the region
+            // one token per step of the region (the tokens start again, with every flag reset,
+            // before they would wrap; a region takes at most max_region_steps of them)
+            more = std::min<std::size_t>(more, ProgressTokens::max_region_steps - 1);
+            const std::uint64_t first_token = tokens_.begin_region(more + 1, [this] {
+                for (auto* flags : {&begun_in_, &pairs_done_, &verdict_read_})
+                    for (ProgressFlag& f : *flags) f.reset();
+            });
             std::size_t continued = 0;  // steps after the first done in the region (thread 0 counts)
             if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads)) {
                 profile_.thread_busy.resize(static_cast<std::size_t>(options_.threads), 0.0);
@@ -1822,7 +1831,14 @@ private:
                     "granular internal error at step {}: a step began ahead of its force sweep although a grain had "
                     "moved {:g} since the neighbour list was built (skin {:g}); please report",
                     step_, std::sqrt(ahead_failed_max2), neighbours_.skin()));
-            records_token_ += continued + 1;
+            tokens_.end_region(continued + 1);
+            for (const auto* flags : {&begun_in_, &pairs_done_, &verdict_read_})
+                for (const ProgressFlag& f : *flags)
+                    if (f.went_back())
+                        throw std::logic_error(fmt::format(
+                            "granular internal error at step {}: a thread's progress went back to an earlier step's "
+                            "(progress tokens reused, {} used); please report",
+                            step_, tokens_.used()));
             finish_force_pass();
             return continued;
         }
@@ -2144,7 +2160,7 @@ private:
     std::vector<ProgressFlag> begun_in_;     ///< per chunk: how far its ahead begin pass is (threads_begin_ahead)
     std::vector<ProgressFlag> pairs_done_;   ///< per chunk: its pair sweep's progress (overlapped post phase)
     std::vector<ProgressFlag> verdict_read_;  ///< per thread: it has read the sums for a step's verdict
-    std::uint64_t records_token_ = 0;        ///< tokens used by the threaded passes so far
+    ProgressTokens tokens_;                  ///< the tokens of the threaded passes' progress flags
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
     std::vector<double> chunk_share_;  ///< each chunk's share of the model cost (from its thread's speed)

@@ -54,31 +54,87 @@ private:
 /// Progress of one thread through a step's work, for the threads that wait on part of it:
 /// publish(token, count) after the first `count` items of the step with `token` are done;
 /// wait_for(token, count) until they are (or a later step's progress is published). Tokens
-/// increase from step to step; counts stay below 2^32.
+/// increase from step to step, from 1 up to max_token (ProgressTokens hands them out and
+/// starts again, after reset(), before they would pass it); counts stay below 2^32.
 class ProgressFlag {
 public:
+    static constexpr std::uint64_t max_token = (std::uint64_t{1} << 32) - 1;
+    static constexpr std::uint64_t max_count = (std::uint64_t{1} << 32) - 1;
+
     ProgressFlag() = default;
     ProgressFlag(const ProgressFlag&) noexcept {}
     ProgressFlag& operator=(const ProgressFlag&) noexcept { return *this; }
     ~ProgressFlag() = default;
 
+    /// By the one thread that owns the flag. Progress never goes back: if it would (a token
+    /// reused without reset()), went_back() says so afterwards.
     void publish(std::uint64_t token, std::uint64_t count) noexcept {
-        value_.store(token << 32 | count, std::memory_order_release);
+        const std::uint64_t value = encode(token, count);
+        if (value < value_.load(std::memory_order_relaxed)) went_back_ = true;
+        value_.store(value, std::memory_order_release);
     }
+    /// Whether a publish went back since the last reset (read after the threads have joined).
+    [[nodiscard]] bool went_back() const noexcept { return went_back_; }
     /// Whether the progress (token, count) has been published (wait_for would not wait).
     [[nodiscard]] bool reached(std::uint64_t token, std::uint64_t count) const noexcept {
-        return value_.load(std::memory_order_acquire) >= (token << 32 | count);
+        return value_.load(std::memory_order_acquire) >= encode(token, count);
     }
     void wait_for(std::uint64_t token, std::uint64_t count) const noexcept {
-        const std::uint64_t wanted = token << 32 | count;
+        const std::uint64_t wanted = encode(token, count);
         for (int k = 0; value_.load(std::memory_order_acquire) < wanted; ++k) {
             if (k < TeamBarrier::spin_limit) spin_pause();
             else std::this_thread::yield();
         }
     }
+    /// Back to "nothing published"; only while no thread publishes or waits on the flag.
+    void reset() noexcept {
+        value_.store(0, std::memory_order_relaxed);
+        went_back_ = false;
+    }
 
 private:
+    // the token in the high half, the count in the low: later steps compare greater
+    [[nodiscard]] static constexpr std::uint64_t encode(std::uint64_t token, std::uint64_t count) noexcept {
+        return token << 32 | count;
+    }
     alignas(64) std::atomic<std::uint64_t> value_{0};
+    bool went_back_ = false;  // the owner's, on the value's line
+};
+
+/// The tokens of the ProgressFlags of successive parallel regions, one per step of a region.
+/// A region asks for at most max_region_steps tokens; when they would pass
+/// ProgressFlag::max_token, every flag is reset and the tokens start again at 1 (otherwise
+/// token << 32 would wrap and an old step's progress would compare greater than a new one's).
+class ProgressTokens {
+public:
+    static constexpr std::uint64_t max_region_steps = std::uint64_t{1} << 31;
+
+    ProgressTokens() = default;
+    /// As if `used` tokens had been handed out already (tests start near the limit).
+    explicit ProgressTokens(std::uint64_t used) noexcept : used_(used) {}
+
+    /// The first token of a region of at most `steps` (<= max_region_steps) steps, between
+    /// regions (no thread waits on a flag). `reset_flags()` resets every flag of the caller's
+    /// when the tokens start again.
+    template <class ResetFlags>
+    [[nodiscard]] std::uint64_t begin_region(std::uint64_t steps, ResetFlags&& reset_flags) {
+        if (used_ + steps > ProgressFlag::max_token) {
+            reset_flags();
+            used_ = 0;
+            ++restarts_;
+        }
+        return used_ + 1;
+    }
+    /// After a region that used `steps` tokens (its first token and the steps continued after it).
+    void end_region(std::uint64_t steps) noexcept { used_ += steps; }
+
+    [[nodiscard]] std::uint64_t used() const noexcept { return used_; }
+    /// How often the tokens started again (for tests).
+    [[nodiscard]] std::uint64_t restarts() const noexcept { return restarts_; }
+
+private:
+    std::uint64_t used_ = 0;
+    std::uint64_t restarts_ = 0;
 };
 
 } // namespace granular
