@@ -322,9 +322,16 @@ private:
                 origin_[a] = d.lower[a];
                 extent_[a] = d.length(a);
             } else {
-                const auto [lo, hi] = std::minmax_element(coord[a]->begin(), coord[a]->end());
-                origin_[a] = *lo;
-                extent_[a] = std::max(*hi - *lo, cutoff);
+                // (a reduction the compiler vectorises; std::minmax_element compares one by one)
+                const double* c = coord[a]->data();
+                double lo = c[0], hi = c[0];
+#pragma omp simd reduction(min : lo) reduction(max : hi)
+                for (std::size_t i = 0; i < n; ++i) {
+                    lo = std::min(lo, c[i]);
+                    hi = std::max(hi, c[i]);
+                }
+                origin_[a] = lo;
+                extent_[a] = std::max(hi - lo, cutoff);
             }
             dims_[a] = std::max<std::size_t>(1, static_cast<std::size_t>(std::floor(extent_[a] / cutoff)));
             total *= dims_[a];
@@ -360,17 +367,20 @@ private:
     }
 
     /// Counting sort of the particles by cell: sorted_ in cell order, cell c holding
-    /// sorted_[cell_start_[c], cell_start_[c + 1]). The cell of a particle is computed twice
-    /// (count, then place) instead of stored: 8 bytes per particle less, a few flops more.
+    /// sorted_[cell_start_[c], cell_start_[c + 1]). Each particle's cell is computed once, into
+    /// a buffer that lives only during the sort (4 bytes per particle).
     void bin(const ParticleData& p) {
+        using index = PairList::index_type;
         const std::size_t n = p.size();
+        std::vector<index> cell(n);
+        for (std::size_t i = 0; i < n; ++i) cell[i] = static_cast<index>(cell_of(p, i));
         cell_start_.assign(ncells_ + 1, 0);
-        for (std::size_t i = 0; i < n; ++i) ++cell_start_[cell_of(p, i) + 1];
+        for (std::size_t i = 0; i < n; ++i) ++cell_start_[cell[i] + 1];
         for (std::size_t c = 0; c < ncells_; ++c) cell_start_[c + 1] += cell_start_[c];
         sorted_.resize(n);
         // cell_start_[c] is the cursor of cell c while placing: it ends at the start of cell
         // c + 1, so the starts are shifted back by one afterwards
-        for (std::size_t i = 0; i < n; ++i) sorted_[cell_start_[cell_of(p, i)]++] = static_cast<PairList::index_type>(i);
+        for (std::size_t i = 0; i < n; ++i) sorted_[cell_start_[cell[i]]++] = static_cast<index>(i);
         for (std::size_t c = ncells_; c > 0; --c) cell_start_[c] = cell_start_[c - 1];
         cell_start_[0] = 0;
     }

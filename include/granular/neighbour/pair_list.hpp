@@ -13,9 +13,10 @@
 //
 // When the list is rebuilt, assign() carries the spring of every touched pair present in both
 // the old and the new list (matched by particle index; after a reordering of particles call
-// remap() first). New pairs start untouched; pairs that left the list are dropped. The match
-// is a counting sort of the old touched pairs by `first` and a short linear scan of one row:
-// O(N + pairs) per rebuild, no map.
+// remap() first). New pairs start untouched; pairs that left the list are dropped. Both lists
+// are in canonical order after every rebuild, so the match is one merge of the old touched
+// pairs into the new list; after remap() (old list out of order) it is a counting sort of the
+// old touched pairs by `first` and a short linear scan of one row. O(N + pairs), no map.
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
@@ -90,20 +91,20 @@ public:
     /// afterwards). `n_particles` bounds the particle indices.
     void assign(std::vector<index_type>&& new_first, std::vector<index_type>&& new_second,
                 std::size_t n_particles) {
-        // 1. the old touched pairs, counting-sorted by `first`
-        row_start_.assign(n_particles + 1, 0);
+        // 1. the old touched pairs in pair order, as keys first << 32 | second
         const std::size_t active = spring_count();
-        for (std::size_t k = 0; k < touched.size(); ++k) row_start_[first[k] + 1] += touched[k];
-        for (std::size_t i = 0; i < n_particles; ++i) row_start_[i + 1] += row_start_[i];
-        row_partner_.resize(active);
+        old_key_.resize(active);
         row_value_.resize(active);
-        cursor_.assign(row_start_.begin(), row_start_.end() - 1);
-        for_each_spring([&](std::size_t k, const Vec3& h) {
-            const auto slot = cursor_[first[k]]++;
-            row_partner_[slot] = second[k];
-            row_value_[slot] = h;
-        });
-        // 2. new list; look each pair up in its old row
+        bool old_in_order = true;  // keys strictly increasing (not after remap())
+        {
+            std::size_t a = 0;
+            for_each_spring([&](std::size_t k, const Vec3& h) {
+                old_key_[a] = pair_key(first[k], second[k]);
+                row_value_[a] = h;
+                old_in_order = old_in_order && (a == 0 || old_key_[a - 1] < old_key_[a]);
+                ++a;
+            });
+        }
         first = std::move(new_first);
         second = std::move(new_second);
         touched.assign(first.size(), 0);
@@ -111,18 +112,56 @@ public:
         auto& seg = segments_[0];
         seg.begin = 0;
         if (seg.springs.size() < active) seg.springs.resize(active);
+        // 2. both lists in canonical order (rows by first, each by second: every rebuild's):
+        //    one merge of the old touched pairs into the new list
         std::size_t count = 0;
-        for (std::size_t k = 0; k < first.size(); ++k) {
-            const index_type i = first[k], j = second[k];
-            for (auto s = row_start_[i]; s < row_start_[i + 1]; ++s)
-                if (row_partner_[s] == j) {
-                    touched[k] = 1;
-                    seg.springs[count++] = row_value_[s];
+        bool merged = old_in_order;
+        if (merged) {
+            std::size_t a = 0;
+            std::uint64_t last = 0;
+            for (std::size_t k = 0; k < first.size(); ++k) {
+                const std::uint64_t key = pair_key(first[k], second[k]);
+                if (k > 0 && key <= last) {  // the new list is not in canonical order
+                    merged = false;
                     break;
                 }
+                last = key;
+                while (a < active && old_key_[a] < key) ++a;
+                if (a < active && old_key_[a] == key) {
+                    touched[k] = 1;
+                    seg.springs[count++] = row_value_[a++];
+                }
+            }
+        }
+        // 3. otherwise the old touched pairs counting-sorted by first, and each new pair looked
+        //    up in its old row (a short linear scan)
+        if (!merged) {
+            std::fill(touched.begin(), touched.end(), std::uint8_t{0});
+            count = 0;
+            row_start_.assign(n_particles + 1, 0);
+            for (std::size_t a = 0; a < active; ++a) ++row_start_[key_first(old_key_[a]) + 1];
+            for (std::size_t i = 0; i < n_particles; ++i) row_start_[i + 1] += row_start_[i];
+            row_partner_.resize(active);
+            std::vector<Vec3> by_row(active);
+            cursor_.assign(row_start_.begin(), row_start_.end() - 1);
+            for (std::size_t a = 0; a < active; ++a) {
+                const auto slot = cursor_[key_first(old_key_[a])]++;
+                row_partner_[slot] = key_second(old_key_[a]);
+                by_row[slot] = row_value_[a];
+            }
+            for (std::size_t k = 0; k < first.size(); ++k) {
+                const index_type i = first[k], j = second[k];
+                for (auto r = row_start_[i]; r < row_start_[i + 1]; ++r)
+                    if (row_partner_[r] == j) {
+                        touched[k] = 1;
+                        seg.springs[count++] = by_row[r];
+                        break;
+                    }
+            }
         }
         seg.count = count;
         // scratch is only needed during a rebuild
+        std::vector<std::uint64_t>().swap(old_key_);
         std::vector<index_type>().swap(row_start_);
         std::vector<index_type>().swap(row_partner_);
         std::vector<index_type>().swap(cursor_);
@@ -223,13 +262,21 @@ public:
         std::size_t b = first.capacity() * sizeof(index_type) + second.capacity() * sizeof(index_type) +
                         touched.capacity() + row_start_.capacity() * sizeof(index_type) +
                         row_partner_.capacity() * sizeof(index_type) + row_value_.capacity() * sizeof(Vec3) +
-                        cursor_.capacity() * sizeof(index_type);
+                        cursor_.capacity() * sizeof(index_type) + old_key_.capacity() * sizeof(std::uint64_t);
         for (const auto& s : segments_) b += s.springs.capacity() * sizeof(Vec3);
         return b;
     }
 
 private:
     std::vector<SpringSegment> segments_ = std::vector<SpringSegment>(1);
+    [[nodiscard]] static constexpr std::uint64_t pair_key(index_type i, index_type j) noexcept {
+        return std::uint64_t{i} << 32 | j;
+    }
+    [[nodiscard]] static constexpr index_type key_first(std::uint64_t key) noexcept { return static_cast<index_type>(key >> 32); }
+    [[nodiscard]] static constexpr index_type key_second(std::uint64_t key) noexcept {
+        return static_cast<index_type>(key & 0xffffffffu);
+    }
+    std::vector<std::uint64_t> old_key_;
     std::vector<index_type> row_start_, row_partner_, cursor_;
     std::vector<Vec3> row_value_;
 };
