@@ -581,6 +581,22 @@ TEST_CASE("sparse pair history: springs only for touched pairs, in any segmentat
             CHECK(carried == l.spring_count());
             CHECK(carried > 3);
         }
+        SECTION("a new list out of canonical order is matched pair by pair too") {
+            // the old list is in order (the merge starts), the new one is reversed: the carry
+            // must fall back to the row lookup and still find every old spring
+            std::vector<PairList::index_type> f(l.first.rbegin(), l.first.rend()), s(l.second.rbegin(), l.second.rend());
+            std::map<std::pair<PairList::index_type, PairList::index_type>, Vec3> old;
+            for (std::size_t k = 0; k < l.size(); ++k) old[{l.first[k], l.second[k]}] = dense[k];
+            l.assign(std::move(f), std::move(s), 20);
+            const auto h = l.history();
+            std::size_t carried = 0;
+            for (std::size_t k = 0; k < l.size(); ++k) {
+                CHECK(h[k] == old.at({l.first[k], l.second[k]}));
+                carried += h[k] == Vec3{} ? 0 : 1;
+            }
+            CHECK(carried == with_spring);
+            CHECK(l.spring_count() == with_spring);
+        }
         SECTION("remap over several segments flips the springs of re-oriented pairs") {
             std::vector<std::size_t> reverse(20);
             for (std::size_t a = 0; a < 20; ++a) reverse[a] = 19 - a;
