@@ -1826,12 +1826,12 @@ private:
                     step_begin_next = s + 1 < more;
                 }
             }
+            tokens_.end_region(continued + 1);  // also when the region failed (below)
             if (ahead_failed)
                 throw std::logic_error(fmt::format(
                     "granular internal error at step {}: a step began ahead of its force sweep although a grain had "
                     "moved {:g} since the neighbour list was built (skin {:g}); please report",
                     step_, std::sqrt(ahead_failed_max2), neighbours_.skin()));
-            tokens_.end_region(continued + 1);
             for (const auto* flags : {&begun_in_, &pairs_done_, &verdict_read_})
                 for (const ProgressFlag& f : *flags)
                     if (f.went_back())

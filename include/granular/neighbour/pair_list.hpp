@@ -207,12 +207,34 @@ public:
             throw std::invalid_argument("PairList::resegment: bounds must run from 0 to size()");
         for (std::size_t s = 0; s + 1 < bounds.size(); ++s)
             if (bounds[s] > bounds[s + 1]) throw std::invalid_argument("PairList::resegment: bounds decrease");
+        const std::size_t S = bounds.size() - 1;
+        if (segments_.size() == 1) {
+            // one segment (as every rebuild leaves it): the new first segment keeps its head in
+            // place, the later ones copy their springs out of its tail
+            std::vector<std::size_t> count(S, 0);
+            for (std::size_t s = 0; s < S; ++s)
+                for (std::size_t k = bounds[s]; k < bounds[s + 1]; ++k) count[s] += touched[k];
+            segments_.resize(S);
+            const std::vector<Vec3>& all = segments_[0].springs;
+            std::size_t pos = count[0];
+            for (std::size_t s = 1; s < S; ++s) {
+                auto& seg = segments_[s];
+                seg.begin = bounds[s];
+                if (seg.springs.size() < count[s]) seg.springs.resize(count[s]);
+                std::copy(all.begin() + static_cast<std::ptrdiff_t>(pos),
+                          all.begin() + static_cast<std::ptrdiff_t>(pos + count[s]), seg.springs.begin());
+                seg.count = count[s];
+                pos += count[s];
+            }
+            segments_[0].count = count[0];
+            return;
+        }
         std::vector<Vec3> all(spring_count());
         std::size_t n = 0;
         for_each_spring([&](std::size_t, const Vec3& h) { all[n++] = h; });
-        segments_.resize(bounds.size() - 1);
+        segments_.resize(S);
         std::size_t pos = 0;
-        for (std::size_t s = 0; s + 1 < bounds.size(); ++s) {
+        for (std::size_t s = 0; s < S; ++s) {
             auto& seg = segments_[s];
             seg.begin = bounds[s];
             std::size_t c = 0;
