@@ -1576,10 +1576,8 @@ private:
             // one token per step of the region (the tokens start again, with every flag reset,
             // before they would wrap; a region takes at most max_region_steps of them)
             more = std::min<std::size_t>(more, ProgressTokens::max_region_steps - 1);
-            const std::uint64_t first_token = tokens_.begin_region(more + 1, [this] {
-                for (auto* flags : {&begun_in_, &pairs_done_, &verdict_read_})
-                    for (ProgressFlag& f : *flags) f.reset();
-            });
+            const std::uint64_t first_token =
+                tokens_.begin_region(more + 1, [this] { for_each_progress_flag([](ProgressFlag& f) { f.reset(); }); });
             std::size_t continued = 0;  // steps after the first done in the region (thread 0 counts)
             if (prof && profile_.thread_busy.size() < static_cast<std::size_t>(options_.threads)) {
                 profile_.thread_busy.resize(static_cast<std::size_t>(options_.threads), 0.0);
@@ -1832,13 +1830,13 @@ private:
                     "granular internal error at step {}: a step began ahead of its force sweep although a grain had "
                     "moved {:g} since the neighbour list was built (skin {:g}); please report",
                     step_, std::sqrt(ahead_failed_max2), neighbours_.skin()));
-            for (const auto* flags : {&begun_in_, &pairs_done_, &verdict_read_})
-                for (const ProgressFlag& f : *flags)
-                    if (f.went_back())
-                        throw std::logic_error(fmt::format(
-                            "granular internal error at step {}: a thread's progress went back to an earlier step's "
-                            "(progress tokens reused, {} used); please report",
-                            step_, tokens_.used()));
+            bool went_back = false;
+            for_each_progress_flag([&went_back](const ProgressFlag& f) { went_back = went_back || f.went_back(); });
+            if (went_back)
+                throw std::logic_error(fmt::format(
+                    "granular internal error at step {}: a thread's progress went back to an earlier step's "
+                    "(progress tokens reused, {} used); please report",
+                    step_, tokens_.used()));
             finish_force_pass();
             return continued;
         }
@@ -2161,6 +2159,12 @@ private:
     std::vector<ProgressFlag> pairs_done_;   ///< per chunk: its pair sweep's progress (overlapped post phase)
     std::vector<ProgressFlag> verdict_read_;  ///< per thread: it has read the sums for a step's verdict
     ProgressTokens tokens_;                  ///< the tokens of the threaded passes' progress flags
+    /// f(flag) for every progress flag of the threaded passes (begun_in_, pairs_done_, verdict_read_).
+    template <class F>
+    void for_each_progress_flag(F&& f) {
+        for (auto* flags : {&begun_in_, &pairs_done_, &verdict_read_})
+            for (ProgressFlag& flag : *flags) f(flag);
+    }
     std::size_t last_sort_step_ = static_cast<std::size_t>(-1);
     std::vector<std::size_t> chunk_, pair_chunk_;  ///< particle and pair boundaries of the chunks
     std::vector<double> chunk_share_;  ///< each chunk's share of the model cost (from its thread's speed)

@@ -93,15 +93,15 @@ public:
                 std::size_t n_particles) {
         // 1. the old touched pairs in pair order, as keys first << 32 | second
         const std::size_t active = spring_count();
-        old_key_.resize(active);
-        row_value_.resize(active);
+        std::vector<std::uint64_t> old_key(active);
+        std::vector<Vec3> old_value(active);
         bool old_in_order = true;  // keys strictly increasing (not after remap())
         {
             std::size_t a = 0;
             for_each_spring([&](std::size_t k, const Vec3& h) {
-                old_key_[a] = pair_key(first[k], second[k]);
-                row_value_[a] = h;
-                old_in_order = old_in_order && (a == 0 || old_key_[a - 1] < old_key_[a]);
+                old_key[a] = pair_key(first[k], second[k]);
+                old_value[a] = h;
+                old_in_order = old_in_order && (a == 0 || old_key[a - 1] < old_key[a]);
                 ++a;
             });
         }
@@ -126,10 +126,10 @@ public:
                     break;
                 }
                 last = key;
-                while (a < active && old_key_[a] < key) ++a;
-                if (a < active && old_key_[a] == key) {
+                while (a < active && old_key[a] < key) ++a;
+                if (a < active && old_key[a] == key) {
                     touched[k] = 1;
-                    seg.springs[count++] = row_value_[a++];
+                    seg.springs[count++] = old_value[a++];
                 }
             }
         }
@@ -138,21 +138,20 @@ public:
         if (!merged) {
             std::fill(touched.begin(), touched.end(), std::uint8_t{0});
             count = 0;
-            row_start_.assign(n_particles + 1, 0);
-            for (std::size_t a = 0; a < active; ++a) ++row_start_[key_first(old_key_[a]) + 1];
-            for (std::size_t i = 0; i < n_particles; ++i) row_start_[i + 1] += row_start_[i];
-            row_partner_.resize(active);
+            std::vector<index_type> row_start(n_particles + 1, 0), row_partner(active);
             std::vector<Vec3> by_row(active);
-            cursor_.assign(row_start_.begin(), row_start_.end() - 1);
+            for (std::size_t a = 0; a < active; ++a) ++row_start[key_first(old_key[a]) + 1];
+            for (std::size_t i = 0; i < n_particles; ++i) row_start[i + 1] += row_start[i];
+            std::vector<index_type> cursor(row_start.begin(), row_start.end() - 1);
             for (std::size_t a = 0; a < active; ++a) {
-                const auto slot = cursor_[key_first(old_key_[a])]++;
-                row_partner_[slot] = key_second(old_key_[a]);
-                by_row[slot] = row_value_[a];
+                const auto slot = cursor[key_first(old_key[a])]++;
+                row_partner[slot] = key_second(old_key[a]);
+                by_row[slot] = old_value[a];
             }
             for (std::size_t k = 0; k < first.size(); ++k) {
                 const index_type i = first[k], j = second[k];
-                for (auto r = row_start_[i]; r < row_start_[i + 1]; ++r)
-                    if (row_partner_[r] == j) {
+                for (auto r = row_start[i]; r < row_start[i + 1]; ++r)
+                    if (row_partner[r] == j) {
                         touched[k] = 1;
                         seg.springs[count++] = by_row[r];
                         break;
@@ -160,12 +159,6 @@ public:
             }
         }
         seg.count = count;
-        // scratch is only needed during a rebuild
-        std::vector<std::uint64_t>().swap(old_key_);
-        std::vector<index_type>().swap(row_start_);
-        std::vector<index_type>().swap(row_partner_);
-        std::vector<index_type>().swap(cursor_);
-        std::vector<Vec3>().swap(row_value_);
     }
 
     /// Particles were reordered: old index a is now new_index_of_old[a]. Re-orients pairs
@@ -207,41 +200,30 @@ public:
             throw std::invalid_argument("PairList::resegment: bounds must run from 0 to size()");
         for (std::size_t s = 0; s + 1 < bounds.size(); ++s)
             if (bounds[s] > bounds[s + 1]) throw std::invalid_argument("PairList::resegment: bounds decrease");
-        const std::size_t S = bounds.size() - 1;
-        if (segments_.size() == 1) {
-            // one segment (as every rebuild leaves it): the new first segment keeps its head in
-            // place, the later ones copy their springs out of its tail
-            std::vector<std::size_t> count(S, 0);
-            for (std::size_t s = 0; s < S; ++s)
-                for (std::size_t k = bounds[s]; k < bounds[s + 1]; ++k) count[s] += touched[k];
-            segments_.resize(S);
-            const std::vector<Vec3>& all = segments_[0].springs;
-            std::size_t pos = count[0];
-            for (std::size_t s = 1; s < S; ++s) {
-                auto& seg = segments_[s];
-                seg.begin = bounds[s];
-                if (seg.springs.size() < count[s]) seg.springs.resize(count[s]);
-                std::copy(all.begin() + static_cast<std::ptrdiff_t>(pos),
-                          all.begin() + static_cast<std::ptrdiff_t>(pos + count[s]), seg.springs.begin());
-                seg.count = count[s];
-                pos += count[s];
-            }
-            segments_[0].count = count[0];
-            return;
+        // From one segment (as every rebuild leaves it) the new first segment keeps its head in
+        // place and the later ones copy their springs out of its tail; from several, the
+        // springs are gathered first.
+        const bool in_place = segments_.size() == 1;
+        std::vector<Vec3> gathered;
+        if (!in_place) {
+            gathered.resize(spring_count());
+            std::size_t n = 0;
+            for_each_spring([&](std::size_t, const Vec3& h) { gathered[n++] = h; });
         }
-        std::vector<Vec3> all(spring_count());
-        std::size_t n = 0;
-        for_each_spring([&](std::size_t, const Vec3& h) { all[n++] = h; });
+        const std::size_t S = bounds.size() - 1;
         segments_.resize(S);
+        const std::vector<Vec3>& all = in_place ? segments_[0].springs : gathered;
         std::size_t pos = 0;
         for (std::size_t s = 0; s < S; ++s) {
             auto& seg = segments_[s];
             seg.begin = bounds[s];
             std::size_t c = 0;
             for (std::size_t k = bounds[s]; k < bounds[s + 1]; ++k) c += touched[k];
-            if (seg.springs.size() < c) seg.springs.resize(c);
-            std::copy(all.begin() + static_cast<std::ptrdiff_t>(pos), all.begin() + static_cast<std::ptrdiff_t>(pos + c),
-                      seg.springs.begin());
+            if (!(in_place && s == 0)) {
+                if (seg.springs.size() < c) seg.springs.resize(c);
+                std::copy(all.begin() + static_cast<std::ptrdiff_t>(pos), all.begin() + static_cast<std::ptrdiff_t>(pos + c),
+                          seg.springs.begin());
+            }
             seg.count = c;
             pos += c;
         }
@@ -282,9 +264,7 @@ public:
     /// Bytes held (capacity), for memory reports.
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
         std::size_t b = first.capacity() * sizeof(index_type) + second.capacity() * sizeof(index_type) +
-                        touched.capacity() + row_start_.capacity() * sizeof(index_type) +
-                        row_partner_.capacity() * sizeof(index_type) + row_value_.capacity() * sizeof(Vec3) +
-                        cursor_.capacity() * sizeof(index_type) + old_key_.capacity() * sizeof(std::uint64_t);
+                        touched.capacity();
         for (const auto& s : segments_) b += s.springs.capacity() * sizeof(Vec3);
         return b;
     }
@@ -298,9 +278,6 @@ private:
     [[nodiscard]] static constexpr index_type key_second(std::uint64_t key) noexcept {
         return static_cast<index_type>(key & 0xffffffffu);
     }
-    std::vector<std::uint64_t> old_key_;
-    std::vector<index_type> row_start_, row_partner_, cursor_;
-    std::vector<Vec3> row_value_;
 };
 
 } // namespace granular
