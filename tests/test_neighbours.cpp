@@ -371,6 +371,26 @@ TEST_CASE("Verlet list in the moving frame: a uniform drift along a periodic axi
     CHECK(vl.update(across, chute, list));
 }
 
+TEST_CASE("the frame sample checks its range and the list's reference", "[neighbour]") {
+    const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
+    const auto p = random_particles(100, chute, 5, 8.0);
+    VerletList vl(0.3);
+    PairList list;
+    VerletList::FrameSample s;
+    // no list yet: no reference to measure deviations from
+    CHECK_THROWS_WITH(vl.sample_frame(p, chute, 0, 10, s), Catch::Contains("no reference"));
+    vl.keep(p, chute);  // nothing to follow: the shift stays
+    CHECK(vl.frame_shift()[0] == 0.0);
+    REQUIRE(vl.update(p, chute, list));
+    CHECK_NOTHROW(vl.sample_frame(p, chute, 0, 100, s));
+    CHECK_NOTHROW(vl.sample_frame(p, chute, 100, 100, s));
+    CHECK_THROWS_WITH(vl.sample_frame(p, chute, 0, 101, s), Catch::Contains("[0, 101)") && Catch::Contains("<= 100"));
+    CHECK_THROWS_AS(vl.sample_frame(p, chute, 7, 6, s), parameter_error);
+    // another particle set than the list's: no reference for it
+    const auto other = random_particles(101, chute, 6, 8.0);
+    CHECK_THROWS_WITH(vl.sample_frame(other, chute, 0, 1, s), Catch::Contains("101 particles"));
+}
+
 TEST_CASE("the frame estimate sampled in pieces equals the one sampled at once", "[neighbour]") {
     // Grains drifting along the periodic x by 0.05 D per update, each with its own offset. One
     // list follows the flow from all particles at once (keep(p, d)); the other from samples of

@@ -165,6 +165,22 @@ TEST_CASE("progress tokens start again, with the flags reset, before they would 
     CHECK(first + ProgressTokens::max_region_steps - 1 <= ProgressFlag::max_token);
 }
 
+TEST_CASE("progress tokens reject regions out of range", "[threads]") {
+    auto reset = [] {};
+    ProgressTokens tokens;
+    CHECK_THROWS_WITH((void)tokens.begin_region(0, reset), Catch::Contains("steps = 0") && Catch::Contains("[1, "));
+    CHECK_THROWS_AS((void)tokens.begin_region(ProgressTokens::max_region_steps + 1, reset), parameter_error);
+    CHECK(tokens.used() == 0);  // a rejected region hands out nothing
+    CHECK(tokens.begin_region(10, reset) == 1);
+    // a region ends after at most the steps it asked for
+    CHECK_THROWS_WITH(tokens.end_region(11), Catch::Contains("steps = 11") && Catch::Contains("10]"));
+    tokens.end_region(10);
+    CHECK(tokens.used() == 10);
+    CHECK_THROWS_AS(tokens.end_region(1), parameter_error);  // no region begun
+    CHECK_THROWS_WITH(ProgressTokens(ProgressFlag::max_token + 1), Catch::Contains("used = "));
+    CHECK_NOTHROW(ProgressTokens(ProgressFlag::max_token));
+}
+
 TEST_CASE("progress flag: progress that goes back is reported", "[threads]") {
     ProgressFlag flag;
     flag.publish(5, 3);

@@ -10,6 +10,8 @@
 #include <cstdint>
 #include <thread>
 
+#include "granular/error.hpp"
+
 namespace granular {
 
 /// Pause hint for spin-waits (lets the sibling hyperthread and the memory system breathe).
@@ -110,23 +112,35 @@ public:
     static constexpr std::uint64_t max_region_steps = std::uint64_t{1} << 31;
 
     ProgressTokens() = default;
-    /// As if `used` tokens had been handed out already (tests start near the limit).
-    explicit ProgressTokens(std::uint64_t used) noexcept : used_(used) {}
+    /// As if `used` (<= ProgressFlag::max_token) tokens had been handed out already (tests
+    /// start near the limit).
+    explicit ProgressTokens(std::uint64_t used) : used_(used) {
+        require_range("used", static_cast<double>(used), 0.0, bound::closed, static_cast<double>(ProgressFlag::max_token),
+                      bound::closed);
+    }
 
     /// The first token of a region of at most `steps` (<= max_region_steps) steps, between
     /// regions (no thread waits on a flag). `reset_flags()` resets every flag of the caller's
     /// when the tokens start again.
     template <class ResetFlags>
     [[nodiscard]] std::uint64_t begin_region(std::uint64_t steps, ResetFlags&& reset_flags) {
+        require_range("steps", static_cast<double>(steps), 1.0, bound::closed, static_cast<double>(max_region_steps),
+                      bound::closed);
         if (used_ + steps > ProgressFlag::max_token) {
             reset_flags();
             used_ = 0;
             ++restarts_;
         }
+        asked_ = steps;
         return used_ + 1;
     }
-    /// After a region that used `steps` tokens (its first token and the steps continued after it).
-    void end_region(std::uint64_t steps) noexcept { used_ += steps; }
+    /// After a region that used `steps` tokens (its first token and the steps continued after
+    /// it): at most the steps its begin_region asked for.
+    void end_region(std::uint64_t steps) {
+        require_range("steps", static_cast<double>(steps), 0.0, bound::closed, static_cast<double>(asked_), bound::closed);
+        used_ += steps;
+        asked_ = 0;
+    }
 
     [[nodiscard]] std::uint64_t used() const noexcept { return used_; }
     /// How often the tokens started again (for tests).
@@ -135,6 +149,7 @@ public:
 private:
     std::uint64_t used_ = 0;
     std::uint64_t restarts_ = 0;
+    std::uint64_t asked_ = 0;  ///< the steps of the region begun (0 between regions)
 };
 
 } // namespace granular

@@ -60,9 +60,11 @@ public:
     /// update() when no particle moved beyond skin/2 and the list is current (the caller
     /// knows, from moved_beyond_half_skin over all particles): the list stays, the frame
     /// estimate follows the flow. Never rebuilds, never throws.
+    /// (Without a reference for p, nothing to follow: the next update rebuilds.)
     void keep(const ParticleData& p, const Domain& d) noexcept {
+        if (!has_reference(p)) return;
         FrameSample sample;
-        sample_frame(p, d, 0, p.size(), sample);
+        sample_range(p, d, 0, p.size(), sample);
         keep(sample, d);
     }
     /// The frame estimate's sample (every sample_stride-th particle: index i = 0 mod the
@@ -81,26 +83,17 @@ public:
     /// Every this many particles enter the shift estimate; prime, so that the sample does not
     /// alias with the period of the spatial sort.
     static constexpr std::size_t sample_stride = 61;
+    /// Needs the reference (has_reference(p)) and b <= e <= p.size().
     void sample_frame(const ParticleData& p, const Domain& d, std::size_t b, std::size_t e,
-                      FrameSample& sample) const noexcept {
-        const auto L = d.periods();
-        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
-        const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
-        const std::size_t start = (b + sample_stride - 1) / sample_stride * sample_stride;
-        for (int a = 0; a < 3; ++a) {
-            if (!d.periodic[a] || !shift_allowed_[a]) continue;
-            double lo = sample.lo[a], hi = sample.hi[a];
-            const double* x = coord[a]->data();
-            const float* x0 = ref[a]->data();
-            for (std::size_t i = start; i < e; i += sample_stride) {
-                const double dev =
-                    wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
-                lo = std::min(lo, dev);
-                hi = std::max(hi, dev);
-            }
-            sample.lo[a] = lo;
-            sample.hi[a] = hi;
-        }
+                      FrameSample& sample) const {
+        if (!has_reference(p))
+            throw parameter_error(fmt::format(
+                "sample_frame: the list has no reference for these {} particles (build or update it first)", p.size()));
+        if (b > e || e > p.size())
+            throw parameter_error(fmt::format("sample_frame: range [b, e) = [{}, {}) is outside the allowed range "
+                                              "b <= e <= {} (the particles)",
+                                              b, e, p.size()));
+        sample_range(p, d, b, e, sample);
     }
     /// keep() from the merged sample of every particle (sample_frame over ranges that cover
     /// them all, taken at the positions keep() would read; the shift unchanged since). Shift
@@ -213,6 +206,28 @@ public:
     }
 
 private:
+    /// sample_frame without the checks.
+    void sample_range(const ParticleData& p, const Domain& d, std::size_t b, std::size_t e,
+                      FrameSample& sample) const noexcept {
+        const auto L = d.periods();
+        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
+        const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
+        const std::size_t start = (b + sample_stride - 1) / sample_stride * sample_stride;
+        for (int a = 0; a < 3; ++a) {
+            if (!d.periodic[a] || !shift_allowed_[a]) continue;
+            double lo = sample.lo[a], hi = sample.hi[a];
+            const double* x = coord[a]->data();
+            const float* x0 = ref[a]->data();
+            for (std::size_t i = start; i < e; i += sample_stride) {
+                const double dev =
+                    wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
+                lo = std::min(lo, dev);
+                hi = std::max(hi, dev);
+            }
+            sample.lo[a] = lo;
+            sample.hi[a] = hi;
+        }
+    }
     void reset_frame() noexcept { shift_ = predicted_ = last_ = {0.0, 0.0, 0.0}; }
     /// Reference positions in single precision (12 B per particle instead of 24). Rounding
     /// moves a reference by at most |x| 2^-24 per axis, so the test rebuilds when the computed
