@@ -80,8 +80,9 @@ void run_benchmark(const BenchOptions& opt) {
     if (profile) {
         const granular::StepProfile& q = sim.profile();
         const double per = 1e6 / static_cast<double>(q.steps);
-        fmt::print("profile (us per step, thread 0; {} rebuilds; {} steps began ahead in their force sweep):\n",
-                   q.rebuilds, q.begun_ahead);
+        fmt::print("profile (us per step, thread 0; {} rebuilds; {} steps began ahead in their force sweep, {} kept "
+                   "their forces in the ring):\n",
+                   q.rebuilds, q.begun_ahead, q.ring_steps);
         const std::pair<const char*, double> rows[] = {
             {"begin pass (kick, drift, wrap, rebuild test)", q.begin_pass},
             {"spatial sort", q.sort},

@@ -798,6 +798,86 @@ TEST_CASE("the fused per-grain begin and end passes give the separate loops' tra
     }
 }
 
+TEST_CASE("forces kept only in the ring give the serial bits", "[determinism][threads]") {
+    // The shared flowing state on one thread with the begin pass ahead and the force ring
+    // forced on (both below their default sizes here): between two steps of one run a grain's
+    // forces live only from its begin pass to its end kick, and it gets the next step's kick
+    // right after its end kick. Against it: one thread without either (the forces in arrays
+    // of N, the begin pass on its own), and two threads (no ring): the same bits after 400
+    // steps over three rebuilds, also when the run is cut into pieces (the last step of each
+    // run keeps its forces in the particle arrays, and the next run's first step kicks with
+    // them).
+    const auto make = [](int threads, bool ring) {
+        auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+        SimulationOptions o;
+        o.time_step = 2e-5;
+        o.threads = threads;
+        o.profile = true;
+        if (ring) o.begin_ahead_min_particles = o.ring_forces_min_particles = 0;
+        return ChuteSimulation(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
+                               setup.materials, o, VerletList());
+    };
+    auto ring = make(1, true), pieces = make(1, true), plain = make(1, false), two = make(2, false);
+    ring.run(400);
+    plain.run(400);
+    two.run(400);
+    pieces.run(137);
+    pieces.step();
+    pieces.run(262);
+    REQUIRE(ring.neighbours().rebuild_count() >= 3);
+    CHECK(ring.profile().ring_steps > 300);
+    CHECK(pieces.profile().ring_steps > 300);
+    CHECK(plain.profile().ring_steps == 0);
+    CHECK(two.profile().ring_steps == 0);
+    for (const auto* b : {&plain, &two, &pieces}) {
+        check_same_state(ring, *b);
+        CHECK((ring.particles().vx == b->particles().vx));
+        CHECK((ring.particles().wz == b->particles().wz));
+        CHECK((ring.particles().fz == b->particles().fz));
+        CHECK((ring.particles().tx == b->particles().tx));
+    }
+}
+
+TEST_CASE("a fault in a ring step leaves the velocities with the next kick given", "[checks]") {
+    // A settling bed with the begin pass ahead and the force ring forced on, on one thread,
+    // until the overlap check fails: run() and single steps stop at the same step with the
+    // same message and the same positions and forces' effects, except that the ring step has
+    // given each grain the next step's half kick with the failing step's forces already:
+    // v = v_single + dt/2 F/m and w = w_single + dt/2 T/I, to the bit.
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    const MaterialTable m = testing::settling_materials();
+    SimulationOptions o{testing::settling_dt};
+    o.max_overlap_fraction = 0.001;
+    o.begin_ahead_min_particles = o.ring_forces_min_particles = 0;
+    o.profile = true;
+    auto a = make_chute_simulation(c, m, o);
+    auto b = make_chute_simulation(c, m, o);
+    std::string in_run, stepwise;
+    try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
+    for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
+        try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+    }
+    INFO(in_run);
+    REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
+    CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
+    CHECK(b.profile().ring_steps == 0);    // single steps never do
+    CHECK(in_run == stepwise);
+    CHECK(a.step_count() == b.step_count());
+    const ParticleData &p = a.particles(), &q = b.particles();
+    CHECK(p.x == q.x);
+    CHECK(p.z == q.z);
+    const double h = 0.5 * testing::settling_dt;
+    std::size_t differ = 0, moved = 0;
+    for (std::size_t i = 0; i < q.size(); ++i) {
+        const double vx = q.vx[i] + h * q.inv_mass[i] * q.fx[i], vz = q.vz[i] + h * q.inv_mass[i] * q.fz[i];
+        const double wy = q.wy[i] + h * q.inv_inertia[i] * q.ty[i];
+        if (p.vx[i] != vx || p.vz[i] != vz || p.wy[i] != wy) ++differ;
+        if (p.vz[i] != q.vz[i]) ++moved;
+    }
+    CHECK(differ == 0);
+    CHECK(moved > q.size() / 2);  // the kick is there (gravity alone gives every grain one)
+}
+
 TEST_CASE("a fault in a run with the begin pass ahead is reported at its own step", "[checks]") {
     // As for threads above: the failing step of run() and of single steps give the same
     // message and the same state, with the ahead begin forced on (a settling bed), on one

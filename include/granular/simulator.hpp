@@ -85,6 +85,15 @@ struct SimulationOptions {
     /// 1.01-1.12x at 9 167 grains, 1.16-1.20x at 3.7e4, 1.13-1.15x at 1.5e5, 1.05-1.27x at
     /// 5.9e5 (docs/performance.md). The trajectory does not depend on it.
     std::size_t threads_begin_ahead_min_particles = 0;
+    /// On one thread, systems of at least this many grains keep the forces of a step whose
+    /// begin pass ran ahead, and that another step of the same run follows, only for the grains
+    /// between the sweep's front and their end kick (a ring in the L2 cache), and give each
+    /// grain the next step's kick right after its end kick: 48 bytes per grain less to memory
+    /// and back each step. The trajectory does not depend on it. A run-time check that fails
+    /// in such a step leaves the velocities with that next kick given (the positions, the step
+    /// and the message are those of single steps). Measured on the Intel VM
+    /// (docs/performance.md).
+    std::size_t ring_forces_min_particles = 16384;
 };
 
 /// Wall-clock seconds per phase of the step, summed over `steps` steps. With threads, the
@@ -112,6 +121,7 @@ struct StepProfile {
     std::vector<double> thread_wait;
     std::size_t steps = 0, rebuilds = 0;
     std::size_t begun_ahead = 0;  ///< steps whose begin pass ran ahead inside their force sweep
+    std::size_t ring_steps = 0;   ///< one thread: steps whose forces lived only in the ring
     /// threads: steps whose post-pair phase followed the pair phase without a barrier (each
     /// thread one chunk; the thread before finished each chunk's waiting grains)
     std::size_t post_without_barrier = 0;
@@ -291,6 +301,7 @@ public:
         b += touching_.capacity() + waits_for_records_.capacity();
         for (const auto& c : scratch_) b += c.next_springs.capacity() * sizeof(Vec3);
         if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
+        for (const auto& f : ring_.f) b += f.capacity() * sizeof(double);
         return b;
     }
 
@@ -409,6 +420,51 @@ private:
     /// Particles per cache block of the fused per-particle passes (~120 kB of arrays: L2).
     static constexpr std::size_t block_size = 1024;
 
+    /// Forces that live only between the sweep's front and the end kick (one thread, the
+    /// begin pass ahead in the sweep, a step followed by another of the same run). A grain's
+    /// forces are complete at its end kick, and the next step's kick (the begin pass's, which
+    /// reads them too) is then given right after it: the velocities between such steps carry
+    /// it (kicked_ahead_), and the forces need not outlive the sweep. They live in a ring of
+    /// force_ring_width grains, slot i mod the width, and the tail (the grains begun first,
+    /// which rows far before them read) in slots of their own after it: 48 bytes per grain
+    /// that no longer go to memory and back each step. The operations per grain are those of
+    /// the arrays of N, in the same order, so the trajectory is the same bit for bit. The
+    /// last step of a run keeps its forces in the particle arrays, as every step did before.
+    /// The ring's width: a power of two no smaller than the grains begun but not yet kicked,
+    /// at most a block plus the ahead begin's reach (begin_span_, build_begin_order), so that
+    /// no slot is taken by two live grains; small enough that the ring stays in the L2 cache.
+    struct ForceRing {
+        std::array<std::vector<double>, 6> f;  ///< fx, fy, fz, tx, ty, tz by slot
+        std::size_t width = 0, tail = 0;       ///< grains from `tail` on have slots after the ring
+        [[nodiscard]] std::size_t slot(std::size_t i) const noexcept {
+            return i >= tail ? width + (i - tail) : (i & (width - 1));
+        }
+        /// The end of the run of grains from b (< e) whose slots are consecutive.
+        [[nodiscard]] std::size_t run_end(std::size_t b, std::size_t e) const noexcept {
+            if (b >= tail) return e;
+            return std::min({e, tail, (b | (width - 1)) + 1});
+        }
+        void size_for(std::size_t live, std::size_t n, std::size_t from) {
+            width = std::bit_ceil(live);
+            tail = from;
+            for (auto& c : f) c.resize(width + (n - from));
+        }
+    };
+    /// Particle columns from grain b on (column[0] is grain b's); with `ring`, the force and
+    /// torque columns are the ring's from b's slot on (grains [b, ring_.run_end(b, .)) only).
+    ParticleColumns columns_from(std::size_t b, bool ring) noexcept {
+        ParticleColumns c = p_.columns();
+        for (double** a : {&c.x, &c.y, &c.z, &c.vx, &c.vy, &c.vz, &c.wx, &c.wy, &c.wz, &c.fx, &c.fy, &c.fz, &c.tx, &c.ty, &c.tz})
+            *a += b;
+        for (const double** a : {&c.radius, &c.mass, &c.inv_mass, &c.inv_inertia}) *a += b;
+        if (ring) {
+            const std::size_t q = ring_.slot(b);
+            double** to[6] = {&c.fx, &c.fy, &c.fz, &c.tx, &c.ty, &c.tz};
+            for (std::size_t k = 0; k < 6; ++k) *to[k] = ring_.f[k].data() + q;
+        }
+        return c;
+    }
+
     /// (this thread's number, the team size) inside a parallel region; (0, 1) without OpenMP.
     static std::pair<std::size_t, std::size_t> thread_in_team() noexcept {
 #ifdef _OPENMP
@@ -449,6 +505,7 @@ private:
             if (scratch_.size() < T) scratch_.resize(T);
             const Domain domain = boundary_.domain();
             for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain, step_); });
+            kicked_ahead_ = false;  // (the begin pass only drifted where the velocities carried its kick)
             position_slot_ ^= 1u;
             moved_known_ = RangedNeighbourSearch<Neighbours>;
             forces_seeded_ = true;
@@ -737,6 +794,7 @@ private:
             begin_block_at_[c + 1] = begin_block_at_[c] + (chunk_[c + 1] - chunk_[c] + block_size - 1) / block_size;
         begin_need_.assign(begin_block_at_[C], 0);
         reads_tail_.assign(C, 0);
+        std::size_t span = block_size;  // grains begun but not kicked: [block start, need)
         for (std::size_t c = 0; c < C; ++c) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             std::size_t* need = begin_need_.data() + begin_block_at_[c];
@@ -752,9 +810,11 @@ private:
             for (std::size_t q = 0; q < begin_block_at_[c + 1] - begin_block_at_[c]; ++q) {
                 reached = std::max({reached, need[q], std::min(e, b + (q + 1) * block_size)});
                 need[q] = reached;
+                span = std::max(span, reached - (b + q * block_size));
             }
         }
         begin_tail_ = tail;
+        begin_span_ = span;
         begin_order_chunks_ = chunk_;
         begin_order_pairs_ = pairs_.size();
     }
@@ -970,7 +1030,8 @@ private:
     /// The rows in pairs [kb, ke) (whole rows, in segment c of the springs); e = end of the
     /// chunk's particles. Adds to the chunk's contact count and overlap excess. A pair that
     /// touched and no longer does drops its spring; one that starts touching starts from zero.
-    template <unsigned Periodic, bool Buffered>
+    /// Ring: the forces go to the ring's slots (ring steps).
+    template <unsigned Periodic, bool Buffered, bool Ring = false>
     void pair_rows(const PairView& v, std::size_t kb, std::size_t ke, std::size_t e, ChunkScratch& s,
                    std::size_t c) noexcept {
         mark_touching<Periodic>(v, kb, ke);
@@ -983,8 +1044,15 @@ private:
         const Vec3* old_spring = pairs_.segment(c).springs.data();
         Vec3* new_spring = s.next_springs.data();
         std::size_t read = s.spring_read, written = s.spring_written;
-        double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
-        double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
+        double *fx = Ring ? ring_.f[0].data() : p_.fx.data(), *fy = Ring ? ring_.f[1].data() : p_.fy.data(),
+               *fz = Ring ? ring_.f[2].data() : p_.fz.data();
+        double *tx = Ring ? ring_.f[3].data() : p_.tx.data(), *ty = Ring ? ring_.f[4].data() : p_.ty.data(),
+               *tz = Ring ? ring_.f[5].data() : p_.tz.data();
+        const ForceRing& ring = ring_;
+        auto at = [&ring](std::size_t i) noexcept {  // grain i's place in the force columns
+            if constexpr (Ring) return ring.slot(i);
+            else return i;
+        };
         const std::uint8_t* waits = waits_for_records_.data();
         double excess = -std::numeric_limits<double>::infinity();
         constexpr std::size_t none = std::numeric_limits<std::size_t>::max();
@@ -996,8 +1064,9 @@ private:
                 s.rows.push_back({static_cast<std::uint32_t>(row), row_f, row_t});
             } else {
                 const double ri = v.radius[row];
-                fx[row] += row_f.x; fy[row] += row_f.y; fz[row] += row_f.z;
-                tx[row] -= ri * row_t.x; ty[row] -= ri * row_t.y; tz[row] -= ri * row_t.z;
+                const std::size_t q = at(row);
+                fx[q] += row_f.x; fy[q] += row_f.y; fz[q] += row_f.z;
+                tx[q] -= ri * row_t.x; ty[q] -= ri * row_t.y; tz[q] -= ri * row_t.z;
             }
         };
         // the contact's forces, in pair order: the same additions in the same order on every path
@@ -1012,8 +1081,9 @@ private:
             if (Buffered && (j >= e || waits[j] != 0)) {
                 (j < e ? s.local : s.remote).push_back({static_cast<std::uint32_t>(j), f, tj});
             } else {
-                fx[j] -= f.x; fy[j] -= f.y; fz[j] -= f.z;
-                tx[j] -= tj.x; ty[j] -= tj.y; tz[j] -= tj.z;
+                const std::size_t q = at(j);
+                fx[q] -= f.x; fy[q] -= f.y; fz[q] -= f.z;
+                tx[q] -= tj.x; ty[q] -= tj.y; tz[q] -= tj.z;
             }
             row_f += f;
             row_t += nxf;
@@ -1314,12 +1384,17 @@ private:
     /// drift2 (begins_ahead), the largest squared drift of the next begin pass is gathered there.
     void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, double* drift2 = nullptr) noexcept {
         if constexpr (fused_begin) {  // the end pass is fused where the begin pass is
-            if (check) {
-                if (drift2 != nullptr) *drift2 = std::max(*drift2, end_block_fused<true, true>(b, e, sums));
-                else end_block_fused<true, false>(b, e, sums);
-            } else {
-                if (drift2 != nullptr) *drift2 = std::max(*drift2, end_block_fused<false, true>(b, e, sums));
-                else end_block_fused<false, false>(b, e, sums);
+            // on a ring step, in runs of consecutive slots, each kicked twice
+            for (std::size_t q = b; q < e;) {
+                const std::size_t r = ring_step_ ? ring_.run_end(q, e) : e;
+                if (check) {
+                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<true, true>(q, r, sums));
+                    else end_run_fused<true, false>(q, r, sums);
+                } else {
+                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<false, true>(q, r, sums));
+                    else end_run_fused<false, false>(q, r, sums);
+                }
+                q = r;
             }
         } else if constexpr (RangedIntegrator<Integ>) {
             if constexpr (DriftBoundIntegrator<Integ>) {
@@ -1339,13 +1414,22 @@ private:
     /// trajectory; only the sums add in another order. With Check, adds the block's check sums;
     /// with NextDrift, returns its largest squared next drift (else 0).
     template <bool Check, bool NextDrift>
-    double end_block_fused(std::size_t b, std::size_t e, CheckSums& sums) noexcept {
-        const ParticleColumns c = p_.columns();
+    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums) noexcept {
+        if constexpr (rings_forces)
+            if (ring_step_) return end_run_fused<Check, NextDrift, true>(b, e, sums);
+        return end_run_fused<Check, NextDrift, false>(b, e, sums);
+    }
+    /// Ring: the forces from the ring (grains [b, e) in consecutive slots) and, after the
+    /// sums and the bound, the next begin pass's kick with them (kicked_ahead_).
+    template <bool Check, bool NextDrift, bool Ring>
+    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums) noexcept {
+        const ParticleColumns c = columns_from(b, Ring);
+        const std::size_t n = e - b;
         const Integ& integ = integrator_;
         const double dt = options_.time_step;
         double finite = 0.0, ke = 0.0, drift2 = 0.0;
 #pragma omp simd reduction(+ : finite, ke) reduction(max : drift2)
-        for (std::size_t i = b; i < e; ++i) {
+        for (std::size_t i = 0; i < n; ++i) {
             integ.end_particle(c, i, dt);
             if constexpr (Check) {
                 // a finiteness sum of the angular velocities and 2 x kinetic energy (a
@@ -1354,6 +1438,7 @@ private:
                 ke += c.mass[i] * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
             }
             if constexpr (NextDrift) drift2 = std::max(drift2, integ.next_drift2(c, i, dt));
+            if constexpr (Ring) integ.begin_kick_particle(c, i, dt);
         }
         if constexpr (Check) {
             sums.finite += finite;
@@ -1393,17 +1478,40 @@ private:
     /// sum adds in another order.
     static constexpr bool fused_begin = ranged_begin && PointwiseIntegrator<Integ> && PointwiseBoundary<Bound> &&
                                         PointwiseNeighbourSearch<Neighbours>;
+    /// Ring steps are compiled (ForceRing).
+    static constexpr bool rings_forces = fused_begin && begins_ahead && SplitBeginIntegrator<Integ>;
     /// The fused begin pass of grains [s, f) (fused_begin); returns their largest squared
     /// displacement since the list was built (infinite without a reference).
+    /// On a ring step, the body forces go to the ring (in runs of consecutive slots); after a
+    /// ring step (kicked_ahead_), the grains only drift.
     double begin_block_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
         const bool measured = neighbours_.has_reference(p_);
-        const double max2 = measured ? begin_block_fused<true>(s, f, dt, domain, sums)
-                                     : begin_block_fused<false>(s, f, dt, domain, sums);
+        double max2 = 0.0;
+        for (std::size_t b = s; b < f;) {
+            const std::size_t e = ring_step_ ? ring_.run_end(b, f) : f;
+            max2 = std::max(max2, measured ? begin_run_fused<true>(b, e, dt, domain, sums)
+                                           : begin_run_fused<false>(b, e, dt, domain, sums));
+            b = e;
+        }
         return measured ? max2 : std::numeric_limits<double>::infinity();
     }
     template <bool Measured>
-    double begin_block_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
-        const ParticleColumns c = p_.columns();
+    double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
+        if constexpr (rings_forces) {
+            if (ring_step_)
+                return kicked_ahead_ ? begin_run_fused<Measured, false, true>(s, f, dt, domain, sums)
+                                     : begin_run_fused<Measured, true, true>(s, f, dt, domain, sums);
+            if (kicked_ahead_) return begin_run_fused<Measured, false, false>(s, f, dt, domain, sums);
+        }
+        return begin_run_fused<Measured, true, false>(s, f, dt, domain, sums);
+    }
+    /// Grains [s, f): Kick, the whole begin_particle, else only its drift; Ring, the body
+    /// forces into the ring (their slots consecutive).
+    template <bool Measured, bool Kick, bool Ring>
+    double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
+        const ParticleColumns c = columns_from(s, false);
+        const ParticleColumns seed = Ring ? columns_from(s, true) : c;  // where F = m g, T = 0 go
+        const std::size_t n = f - s;
         const Vec3 g = boundary_.gravity();
         const auto moved = neighbours_.displacements(domain);
         const Integ& integ = integrator_;
@@ -1413,17 +1521,18 @@ private:
         // per axis, the smallest and largest centre coordinate (each wall's closest centre follows)
         double lox = inf, loy = inf, loz = inf, hix = -inf, hiy = -inf, hiz = -inf;
 #pragma omp simd reduction(max : max2, hix, hiy, hiz) reduction(+ : finite) reduction(min : lox, loy, loz)
-        for (std::size_t i = s; i < f; ++i) {
-            integ.begin_particle(c, i, dt);
+        for (std::size_t i = 0; i < n; ++i) {
+            if constexpr (Kick) integ.begin_particle(c, i, dt);
+            else integ.begin_drift_particle(c, i, dt);
             bound.wrap_particle(c, i);
             const double x = c.x[i], y = c.y[i], z = c.z[i];
-            if constexpr (Measured) max2 = std::max(max2, moved(i, x, y, z));
+            if constexpr (Measured) max2 = std::max(max2, moved(s + i, x, y, z));
             finite += x + y + z;
             lox = std::min(lox, x); loy = std::min(loy, y); loz = std::min(loz, z);
             hix = std::max(hix, x); hiy = std::max(hiy, y); hiz = std::max(hiz, z);
             // the next force evaluation starts from m g (forces_seeded_)
-            c.fx[i] = c.mass[i] * g.x; c.fy[i] = c.mass[i] * g.y; c.fz[i] = c.mass[i] * g.z;
-            c.tx[i] = 0.0; c.ty[i] = 0.0; c.tz[i] = 0.0;
+            seed.fx[i] = c.mass[i] * g.x; seed.fy[i] = c.mass[i] * g.y; seed.fz[i] = c.mass[i] * g.z;
+            seed.tx[i] = 0.0; seed.ty[i] = 0.0; seed.tz[i] = 0.0;
         }
         sums.finite += finite;
         // a wall's closest centre, min over i of dir (c_i - pos), is taken at the smallest c
@@ -1485,6 +1594,16 @@ private:
             // kick, to decide whether the next step's begin may run ahead as well.
             const std::size_t tail = ahead ? begin_tail_ : n;
             if (ahead && prof) ++profile_.begun_ahead;
+            // a ring step (ForceRing): the begin pass in this sweep, another step after this one
+            // in the run, and a tail that is not most of the grains
+            if constexpr (rings_forces) {
+                ring_step_ = ahead && end_step && begin_next && n >= options_.ring_forces_min_particles &&
+                             n - tail <= n / 4;
+                if (ring_step_) {
+                    ring_.size_for(begin_span_, n, tail);
+                    if (prof) ++profile_.ring_steps;
+                }
+            }
             // the ahead begin pass of grains [from, to), in cache blocks, displacements measured
             FrameSample frame;  // the frame estimate's sample (samples_frame), taken in the ahead begin
             auto begin_ahead_range = [&](std::size_t from, std::size_t to) {
@@ -1513,10 +1632,12 @@ private:
                 }
                 const auto ke = static_cast<std::size_t>(
                     std::lower_bound(first + kb, first + pairs_.size(), e) - first);
-                pair_rows<Periodic, false>(v, kb, ke, n, s, 0);
+                if (ring_step_) pair_rows<Periodic, false, true>(v, kb, ke, n, s, 0);
+                else pair_rows<Periodic, false>(v, kb, ke, n, s, 0);
                 kb = ke;
                 const double t1 = profile_now();
-                wall_forces(b, e, s.wall_contacts, s.wall_excess);
+                if (ring_step_) wall_forces<true>(b, e, s.wall_contacts, s.wall_excess);
+                else wall_forces(b, e, s.wall_contacts, s.wall_excess);
                 const double t2 = profile_now();
                 if (end_step) end_block(b, e, check, s.checks, bound_next ? &drift2 : nullptr);
                 const double t3 = profile_now();
@@ -1547,6 +1668,9 @@ private:
                 }
             }
             const double t3 = profile_now();
+            // this step's begin pass is done; after a ring step the velocities carry the next one's kick
+            kicked_ahead_ = ring_step_;
+            ring_step_ = false;
             if (begin_in_blocks) {
                 begun_ = true;
                 moved_[0] = moved ? 1 : 0;
@@ -1559,7 +1683,10 @@ private:
                                                                           domain);
                 }
                 begun_ = go_on && !begin_ahead_;
-                if (begun_) begin_chunk(0, dt, domain, step_ + 1);
+                if (begun_) {
+                    begin_chunk(0, dt, domain, step_ + 1);
+                    kicked_ahead_ = false;
+                }
             }
             if (prof) {
                 profile_.pairs += (t3 - t0) - t_walls - t_end - t_begin;
@@ -1920,6 +2047,8 @@ private:
         scratch_[c].wall_excess = excess;
     }
     /// Wall contacts of particles [b, e); adds to the contact count and the overlap excess.
+    /// Ring: the forces go to the ring's slots (ring steps).
+    template <bool Ring = false>
     void wall_forces(std::size_t b, std::size_t e, std::size_t& contacts, double& excess) noexcept {
         const auto walls = boundary_.walls();
         const double dt = history_dt_;  // spring increment: 0 in a setup evaluation
@@ -1946,9 +2075,14 @@ private:
                 excess = std::max(excess, kin.overlap - frac * r);
                 const ContactForce f = Contact::evaluate(tables_.wall[static_cast<std::size_t>(p_.species[i])], kin,
                                                          hist[q], dt);
-                p_.fx[i] += f.force.x; p_.fy[i] += f.force.y; p_.fz[i] += f.force.z;
+                const std::size_t k = Ring ? ring_.slot(i) : i;
+                double *fx = Ring ? ring_.f[0].data() : p_.fx.data(), *fy = Ring ? ring_.f[1].data() : p_.fy.data(),
+                       *fz = Ring ? ring_.f[2].data() : p_.fz.data();
+                double *tx = Ring ? ring_.f[3].data() : p_.tx.data(), *ty = Ring ? ring_.f[4].data() : p_.ty.data(),
+                       *tz = Ring ? ring_.f[5].data() : p_.tz.data();
+                fx[k] += f.force.x; fy[k] += f.force.y; fz[k] += f.force.z;
                 const Vec3 nxf = cross(nrm, f.tangential);
-                p_.tx[i] -= r * nxf.x; p_.ty[i] -= r * nxf.y; p_.tz[i] -= r * nxf.z;
+                tx[k] -= r * nxf.x; ty[k] -= r * nxf.y; tz[k] -= r * nxf.z;
             }
         }
     }
@@ -2176,6 +2310,7 @@ private:
     bool begin_ahead_ = false;         ///< the next step's begin pass runs ahead in its force sweep (begins_ahead)
     std::vector<std::size_t> begin_need_;  ///< per cache block (build_begin_order)
     std::size_t begin_tail_ = 0;           ///< first grain begun before the others (build_begin_order)
+    std::size_t begin_span_ = block_size;  ///< most grains begun but not yet kicked, from a block's start (build_begin_order)
     std::vector<std::size_t> begin_block_at_;     ///< chunk c's blocks in begin_need_ (build_begin_order)
     std::vector<std::uint8_t> reads_tail_;        ///< per chunk (build_begin_order)
     std::vector<std::size_t> begin_order_chunks_;  ///< the chunks the order was built for
@@ -2198,6 +2333,11 @@ private:
     double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
     double history_dt_ = 0.0;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
     bool forces_seeded_ = false;  ///< the begin pass set F = m g, T = 0 for the coming force evaluation
+    ForceRing ring_;              ///< a ring step's forces (rings_forces)
+    bool ring_step_ = false;      ///< this step's forces live in ring_, and its end pass kicks twice
+    /// The velocities carry the next begin pass's kick already (the last step was a ring step):
+    /// that begin pass only drifts.
+    bool kicked_ahead_ = false;
     unsigned position_slot_ = 0;  ///< CheckSums::positions slot of the current positions' sums
     double shortest_tc_ = 0.0;
 };

@@ -42,6 +42,18 @@ concept PointwiseIntegrator = RangedIntegrator<I> && requires(const I& i, const 
     { i.next_drift2(c, k, dt) } noexcept -> std::same_as<double>;
 };
 
+/// A pointwise integrator whose begin_particle is a kick that reads the forces followed by a
+/// drift that does not: begin_kick_particle(c, i, dt) then begin_drift_particle(c, i, dt) are
+/// begin_particle(c, i, dt), operation for operation. Lets the simulator give a grain the
+/// next step's kick in the end pass, while its forces are in cache, and keep forces only for
+/// the grains between its sweep's front and their end kick; optional.
+template <class I>
+concept SplitBeginIntegrator = PointwiseIntegrator<I> && requires(const I& i, const ParticleColumns& c, std::size_t k,
+                                                                  double dt) {
+    { i.begin_kick_particle(c, k, dt) } noexcept;
+    { i.begin_drift_particle(c, k, dt) } noexcept;
+};
+
 /// An integrator whose ranged end_step can also tell how far the next begin_step will move
 /// the particles: end_step_drift2(p, dt, b, e) does end_step(p, dt, b, e) and returns the
 /// largest |x_next - x|^2 over [b, e) (up to the rounding of x_next). Lets the simulator
@@ -173,7 +185,14 @@ struct VelocityVerlet {
     /// begin_step of grain i alone (kick by dt/2, drift by dt), for the simulator's fused
     /// loops: the operations of the ranged begin_step, so the same bits.
     [[gnu::always_inline]] static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        begin_kick_particle(c, i, dt);
+        begin_drift_particle(c, i, dt);
+    }
+    /// The two parts of begin_particle: the kick by dt/2 (reads the forces), the drift by dt.
+    [[gnu::always_inline]] static void begin_kick_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, 0.5 * dt);
+    }
+    [[gnu::always_inline]] static void begin_drift_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::drift_particle(c, i, dt);
     }
     /// end_step of grain i alone (kick by dt/2).
@@ -209,6 +228,11 @@ struct SymplecticEuler {
     [[gnu::always_inline]] static void begin_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::drift_particle(c, i, dt);
     }
+    /// The two parts of begin_particle: no kick, the drift by dt.
+    [[gnu::always_inline]] static void begin_kick_particle(const ParticleColumns&, std::size_t, double) noexcept {}
+    [[gnu::always_inline]] static void begin_drift_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        detail::drift_particle(c, i, dt);
+    }
     /// end_step of grain i alone (kick by dt).
     [[gnu::always_inline]] static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, dt);
@@ -236,5 +260,7 @@ static_assert(DriftBoundIntegrator<VelocityVerlet>);
 static_assert(PointwiseIntegrator<VelocityVerlet>);
 static_assert(PointwiseIntegrator<SymplecticEuler>);
 static_assert(DriftBoundIntegrator<SymplecticEuler>);
+static_assert(SplitBeginIntegrator<VelocityVerlet>);
+static_assert(SplitBeginIntegrator<SymplecticEuler>);
 
 } // namespace granular
