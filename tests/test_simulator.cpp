@@ -799,14 +799,14 @@ TEST_CASE("the fused per-grain begin and end passes give the separate loops' tra
 }
 
 TEST_CASE("forces kept only in the ring give the serial bits", "[determinism][threads]") {
-    // The shared flowing state on one thread with the begin pass ahead and the force ring
-    // forced on (both below their default sizes here): between two steps of one run a grain's
-    // forces live only from its begin pass to its end kick, and it gets the next step's kick
-    // right after its end kick. Against it: one thread without either (the forces in arrays
-    // of N, the begin pass on its own), and two threads (no ring): the same bits after 400
-    // steps over three rebuilds, also when the run is cut into pieces (the last step of each
-    // run keeps its forces in the particle arrays, and the next run's first step kicks with
-    // them).
+    // The shared flowing state with the begin pass ahead and the force ring forced on (both
+    // below their default sizes here): between two steps of one run a grain's forces live only
+    // from its begin pass to its end kick, and it gets the next step's kick right after its end
+    // kick. On one thread; on two and three (each chunk's ring, its head and tail in slots of
+    // their own). Against them: one thread without either (the forces in arrays of N, the
+    // begin pass on its own) and two threads without the ring: the same bits after 400 steps
+    // over three rebuilds, also when the run is cut into pieces (the last step of each run
+    // keeps its forces in the particle arrays, and the next run's first step kicks with them).
     const auto make = [](int threads, bool ring) {
         auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
         SimulationOptions o;
@@ -818,18 +818,27 @@ TEST_CASE("forces kept only in the ring give the serial bits", "[determinism][th
                                setup.materials, o, VerletList());
     };
     auto ring = make(1, true), pieces = make(1, true), plain = make(1, false), two = make(2, false);
-    ring.run(400);
-    plain.run(400);
-    two.run(400);
-    pieces.run(137);
-    pieces.step();
-    pieces.run(262);
+    auto two_ring = make(2, true), three_ring = make(3, true), two_pieces = make(2, true);
+    for (auto* sim : {&ring, &plain, &two, &two_ring, &three_ring}) sim->run(400);
+    for (auto* sim : {&pieces, &two_pieces}) {
+        sim->run(137);
+        sim->step();
+        sim->run(262);
+    }
     REQUIRE(ring.neighbours().rebuild_count() >= 3);
     CHECK(ring.profile().ring_steps > 300);
     CHECK(pieces.profile().ring_steps > 300);
     CHECK(plain.profile().ring_steps == 0);
     CHECK(two.profile().ring_steps == 0);
-    for (const auto* b : {&plain, &two, &pieces}) {
+#ifdef _OPENMP
+    // threads ring only with a full team (one chunk per thread)
+    if (omp_get_thread_limit() >= 3) {
+        CHECK(two_ring.profile().ring_steps > 300);
+        CHECK(three_ring.profile().ring_steps > 300);
+        CHECK(two_pieces.profile().ring_steps > 300);
+    }
+#endif
+    for (const auto* b : {&plain, &two, &pieces, &two_ring, &three_ring, &two_pieces}) {
         check_same_state(ring, *b);
         CHECK((ring.particles().vx == b->particles().vx));
         CHECK((ring.particles().wz == b->particles().wz));
@@ -839,16 +848,19 @@ TEST_CASE("forces kept only in the ring give the serial bits", "[determinism][th
 }
 
 TEST_CASE("a fault in a ring step leaves the velocities with the next kick given", "[checks]") {
-    // A settling bed with the begin pass ahead and the force ring forced on, on one thread,
-    // until the overlap check fails: run() and single steps stop at the same step with the
-    // same message and the same positions and forces' effects, except that the ring step has
-    // given each grain the next step's half kick with the failing step's forces already:
-    // v = v_single + dt/2 F/m and w = w_single + dt/2 T/I, to the bit.
+    // A settling bed with the begin pass ahead and the force ring forced on, on one thread and
+    // on two, until the overlap check fails: run() and single steps stop at the same step with
+    // the same message and the same positions, except that the ring step has given each grain
+    // the next step's half kick with the failing step's forces already: v = v_single + dt/2
+    // F/m and w = w_single + dt/2 T/I, to the bit.
     const ChuteParameters c = testing::settling_bed(6, 8, 2);
     const MaterialTable m = testing::settling_materials();
+    for (const int threads : {1, 2}) {
+    INFO(threads << " threads");
     SimulationOptions o{testing::settling_dt};
     o.max_overlap_fraction = 0.001;
     o.begin_ahead_min_particles = o.ring_forces_min_particles = 0;
+    o.threads = threads;
     o.profile = true;
     auto a = make_chute_simulation(c, m, o);
     auto b = make_chute_simulation(c, m, o);
@@ -859,7 +871,16 @@ TEST_CASE("a fault in a ring step leaves the velocities with the next kick given
     }
     INFO(in_run);
     REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
-    CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
+#ifdef _OPENMP
+    const bool full_team = omp_get_thread_limit() >= threads;
+#else
+    const bool full_team = threads == 1;
+#endif
+    if (full_team) CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
+    if (a.profile().ring_steps == 0) {  // a smaller team: no ring, the state of single steps
+        check_same_state(a, b);
+        continue;
+    }
     CHECK(b.profile().ring_steps == 0);    // single steps never do
     CHECK(in_run == stepwise);
     CHECK(a.step_count() == b.step_count());
@@ -876,6 +897,7 @@ TEST_CASE("a fault in a ring step leaves the velocities with the next kick given
     }
     CHECK(differ == 0);
     CHECK(moved > q.size() / 2);  // the kick is there (gravity alone gives every grain one)
+    }
 }
 
 TEST_CASE("a fault in a run with the begin pass ahead is reported at its own step", "[checks]") {

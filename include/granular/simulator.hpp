@@ -301,7 +301,8 @@ public:
         b += touching_.capacity() + waits_for_records_.capacity();
         for (const auto& c : scratch_) b += c.next_springs.capacity() * sizeof(Vec3);
         if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
-        for (const auto& f : ring_.f) b += f.capacity() * sizeof(double);
+        for (const auto& c : scratch_)
+            for (const auto& f : c.ring.f) b += f.capacity() * sizeof(double);
         return b;
     }
 
@@ -433,34 +434,56 @@ private:
     /// The ring's width: a power of two no smaller than the grains begun but not yet kicked,
     /// at most a block plus the ahead begin's reach (begin_span_, build_begin_order), so that
     /// no slot is taken by two live grains; small enough that the ring stays in the L2 cache.
+    /// One chunk's: its head [begin, head_end) (the grains the thread before finishes, on
+    /// threads) and its tail [ring_end, end) (the grains begun first, or finished after the
+    /// sweep) in slots of their own, the grains between in the ring.
     struct ForceRing {
         std::array<std::vector<double>, 6> f;  ///< fx, fy, fz, tx, ty, tz by slot
-        std::size_t width = 0, tail = 0;       ///< grains from `tail` on have slots after the ring
+        std::size_t begin = 0, head_end = 0, ring_end = 0, width = 1;
         [[nodiscard]] std::size_t slot(std::size_t i) const noexcept {
-            return i >= tail ? width + (i - tail) : (i & (width - 1));
+            const std::size_t head = head_end - begin;
+            if (i < head_end) return i - begin;
+            if (i < ring_end) return head + (i & (width - 1));
+            return head + width + (i - ring_end);
         }
         /// The end of the run of grains from b (< e) whose slots are consecutive.
         [[nodiscard]] std::size_t run_end(std::size_t b, std::size_t e) const noexcept {
-            if (b >= tail) return e;
-            return std::min({e, tail, (b | (width - 1)) + 1});
+            if (b < head_end) return std::min(e, head_end);
+            if (b < ring_end) return std::min({e, ring_end, (b | (width - 1)) + 1});
+            return e;
         }
-        void size_for(std::size_t live, std::size_t n, std::size_t from) {
+        void size_for(std::size_t live, std::size_t from, std::size_t head_to, std::size_t ring_to, std::size_t to) {
             width = std::bit_ceil(live);
-            tail = from;
-            for (auto& c : f) c.resize(width + (n - from));
+            begin = from;
+            head_end = head_to;
+            ring_end = ring_to;
+            for (auto& c : f) c.resize((head_to - from) + width + (to - ring_to));
         }
     };
-    /// Particle columns from grain b on (column[0] is grain b's); with `ring`, the force and
-    /// torque columns are the ring's from b's slot on (grains [b, ring_.run_end(b, .)) only).
-    ParticleColumns columns_from(std::size_t b, bool ring) noexcept {
+    /// Where a pass's forces live and whether its begin pass kicks: a ring step's forces in
+    /// the chunks' rings; after a ring step the velocities carry the begin pass's kick.
+    struct ForceMode {
+        bool ring = false, kicked = false;
+    };
+    /// The one-thread force pass's mode (its flags are members; threads keep theirs per step).
+    [[nodiscard]] ForceMode serial_mode() const noexcept { return {ring_step_, kicked_ahead_}; }
+    /// The chunk that holds grain i.
+    [[nodiscard]] std::size_t chunk_of(std::size_t i) const noexcept {
+        std::size_t c = 0;
+        while (c + 2 < chunk_.size() && i >= chunk_[c + 1]) ++c;
+        return c;
+    }
+    /// Particle columns from grain b on (column[0] is grain b's); with a ring, the force and
+    /// torque columns are its from b's slot on (grains [b, ring->run_end(b, .)) only).
+    ParticleColumns columns_from(std::size_t b, const ForceRing* ring) noexcept {
         ParticleColumns c = p_.columns();
         for (double** a : {&c.x, &c.y, &c.z, &c.vx, &c.vy, &c.vz, &c.wx, &c.wy, &c.wz, &c.fx, &c.fy, &c.fz, &c.tx, &c.ty, &c.tz})
             *a += b;
         for (const double** a : {&c.radius, &c.mass, &c.inv_mass, &c.inv_inertia}) *a += b;
-        if (ring) {
-            const std::size_t q = ring_.slot(b);
+        if (ring != nullptr) {
+            const std::size_t q = ring->slot(b);
             double** to[6] = {&c.fx, &c.fy, &c.fz, &c.tx, &c.ty, &c.tz};
-            for (std::size_t k = 0; k < 6; ++k) *to[k] = ring_.f[k].data() + q;
+            for (std::size_t k = 0; k < 6; ++k) *to[k] = const_cast<double*>(ring->f[k].data()) + q;
         }
         return c;
     }
@@ -504,7 +527,7 @@ private:
             moved_.assign(T, 0);
             if (scratch_.size() < T) scratch_.resize(T);
             const Domain domain = boundary_.domain();
-            for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain, step_); });
+            for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain, step_, {false, kicked_ahead_}); });
             kicked_ahead_ = false;  // (the begin pass only drifted where the velocities carried its kick)
             position_slot_ ^= 1u;
             moved_known_ = RangedNeighbourSearch<Neighbours>;
@@ -518,7 +541,7 @@ private:
     /// The begin pass of chunk c, cache-blocked; records whether a particle moved beyond skin/2.
     /// Its position sums go to the slot after position_slot_ (flipped once every chunk began).
     /// `step`: the step this begin pass starts.
-    void begin_chunk(std::size_t c, double dt, const Domain& domain, std::size_t step) noexcept {
+    void begin_chunk(std::size_t c, double dt, const Domain& domain, std::size_t step, ForceMode mode) noexcept {
         if constexpr (ranged_begin) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             bool moved = false;
@@ -538,7 +561,7 @@ private:
                 }
             }
             for (std::size_t s = b; s < e; s += block_size)
-                moved = begin_block(s, std::min(e, s + block_size), dt, domain, sums, moved, max2);
+                moved = begin_block(s, std::min(e, s + block_size), dt, domain, sums, moved, max2, mode);
             if constexpr (begins_ahead) moved = neighbours_.beyond_half_skin(*max2);
             moved_[c] = moved ? 1 : 0;
         }
@@ -858,6 +881,7 @@ private:
         std::array<double, 2> begin_max2{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
         std::array<double, 2> next_drift2{};  ///< by the parity of the step whose end pass measured it
         FrameSample frame;  ///< the frame estimate's sample of the chunk's ahead begin pass (samples_frame)
+        ForceRing ring;     ///< the chunk's forces on a ring step (rings_forces)
         double busy = 0.0;   ///< seconds spent on this chunk since the chunks were built (waits excluded)
         /// of which in the pair phase (body forces, pairs, an ahead begin pass; with a full team
         /// the settled grains' walls and kicks), what the chunks are balanced on when a
@@ -1002,11 +1026,13 @@ private:
     /// The rows of chunk c's block from grain `at` (block_size grains, or to the chunk's end),
     /// its pairs from kb on, then after_rows(at, end of the block); returns the next block's kb.
     template <unsigned Periodic, class AfterRows>
-    std::size_t block_rows(const PairView& v, std::size_t c, std::size_t at, std::size_t kb, AfterRows& after_rows) noexcept {
+    std::size_t block_rows(const PairView& v, std::size_t c, std::size_t at, std::size_t kb, AfterRows& after_rows,
+                           bool ring = false) noexcept {
         const std::size_t e = chunk_[c + 1], to = std::min(e, at + block_size);
         const auto* first = pairs_.first.data();
         const auto ke = static_cast<std::size_t>(std::lower_bound(first + kb, first + pair_chunk_[c + 1], to) - first);
-        pair_rows<Periodic, true>(v, kb, ke, e, scratch_[c], c);
+        if (ring) pair_rows<Periodic, true, true>(v, kb, ke, e, scratch_[c], c);
+        else pair_rows<Periodic, true>(v, kb, ke, e, scratch_[c], c);
         after_rows(at, to);
         return ke;
     }
@@ -1044,11 +1070,11 @@ private:
         const Vec3* old_spring = pairs_.segment(c).springs.data();
         Vec3* new_spring = s.next_springs.data();
         std::size_t read = s.spring_read, written = s.spring_written;
-        double *fx = Ring ? ring_.f[0].data() : p_.fx.data(), *fy = Ring ? ring_.f[1].data() : p_.fy.data(),
-               *fz = Ring ? ring_.f[2].data() : p_.fz.data();
-        double *tx = Ring ? ring_.f[3].data() : p_.tx.data(), *ty = Ring ? ring_.f[4].data() : p_.ty.data(),
-               *tz = Ring ? ring_.f[5].data() : p_.tz.data();
-        const ForceRing& ring = ring_;
+        ForceRing& ring = s.ring;  // chunk c's (its direct additions go to its own grains only)
+        double *fx = Ring ? ring.f[0].data() : p_.fx.data(), *fy = Ring ? ring.f[1].data() : p_.fy.data(),
+               *fz = Ring ? ring.f[2].data() : p_.fz.data();
+        double *tx = Ring ? ring.f[3].data() : p_.tx.data(), *ty = Ring ? ring.f[4].data() : p_.ty.data(),
+               *tz = Ring ? ring.f[5].data() : p_.tz.data();
         auto at = [&ring](std::size_t i) noexcept {  // grain i's place in the force columns
             if constexpr (Ring) return ring.slot(i);
             else return i;
@@ -1167,12 +1193,22 @@ private:
     /// Second pass of the threaded pair loop for chunk c (see above), for its grains in [b, e)
     /// (default: all): each grain's records in pair order (earlier chunks' first).
     void add_pair_records(std::size_t c) noexcept { add_pair_records(c, chunk_[c], chunk_[c + 1]); }
+    /// Ring: into chunk c's ring (ring steps).
+    template <bool Ring = false>
     void add_pair_records(std::size_t c, std::size_t b, std::size_t e) noexcept {
-        double *fx = p_.fx.data(), *fy = p_.fy.data(), *fz = p_.fz.data();
-        double *tx = p_.tx.data(), *ty = p_.ty.data(), *tz = p_.tz.data();
+        ForceRing& ring = scratch_[c].ring;
+        double *fx = Ring ? ring.f[0].data() : p_.fx.data(), *fy = Ring ? ring.f[1].data() : p_.fy.data(),
+               *fz = Ring ? ring.f[2].data() : p_.fz.data();
+        double *tx = Ring ? ring.f[3].data() : p_.tx.data(), *ty = Ring ? ring.f[4].data() : p_.ty.data(),
+               *tz = Ring ? ring.f[5].data() : p_.tz.data();
+        auto at = [&ring](std::size_t i) noexcept {  // grain i's place in the force columns
+            if constexpr (Ring) return ring.slot(i);
+            else return i;
+        };
         auto add = [&](const SecondShare& r) {
-            fx[r.j] -= r.force.x; fy[r.j] -= r.force.y; fz[r.j] -= r.force.z;
-            tx[r.j] -= r.torque.x; ty[r.j] -= r.torque.y; tz[r.j] -= r.torque.z;
+            const std::size_t q = at(r.j);
+            fx[q] -= r.force.x; fy[q] -= r.force.y; fz[q] -= r.force.z;
+            tx[q] -= r.torque.x; ty[q] -= r.torque.y; tz[q] -= r.torque.z;
         };
         for (std::size_t c2 = 0; c2 < c; ++c2)
             for (const SecondShare& r : scratch_[c2].remote)
@@ -1184,8 +1220,9 @@ private:
         for (const RowShare& r : scratch_[c].rows) {
             const std::size_t i = r.i;
             if (!whole && (i < b || i >= e)) continue;
-            fx[i] += r.force.x; fy[i] += r.force.y; fz[i] += r.force.z;
-            tx[i] -= rad[i] * r.n_cross_ft.x; ty[i] -= rad[i] * r.n_cross_ft.y; tz[i] -= rad[i] * r.n_cross_ft.z;
+            const std::size_t q = at(i);
+            fx[q] += r.force.x; fy[q] += r.force.y; fz[q] += r.force.z;
+            tx[q] -= rad[i] * r.n_cross_ft.x; ty[q] -= rad[i] * r.n_cross_ft.y; tz[q] -= rad[i] * r.n_cross_ft.z;
         }
     }
 
@@ -1195,6 +1232,7 @@ private:
     struct PostPairWork {
         bool end_step = false, check = false;
         double* drift2 = nullptr;  ///< the next drift's bound (bound_next), else null
+        ForceMode mode;            ///< the step's (a ring step: the forces in the chunks' rings)
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
         double walls = 0.0, end = 0.0;
@@ -1204,10 +1242,12 @@ private:
     void walls_and_end(std::size_t from, std::size_t to, PostPairWork& w, CheckSums& sums) noexcept {
         if (from >= to) return;
         const double w0 = wall_clock();
-        wall_forces(from, to, w.contacts, w.excess);
+        if (w.mode.ring) wall_forces<true>(from, to, w.contacts, w.excess);
+        else wall_forces(from, to, w.contacts, w.excess);
         const double w1 = wall_clock();
         if (w.end_step)
-            for (std::size_t q = from; q < to; q += block_size) end_block(q, std::min(to, q + block_size), w.check, sums, w.drift2);
+            for (std::size_t q = from; q < to; q += block_size)
+                end_block(q, std::min(to, q + block_size), w.check, sums, w.drift2, w.mode);
         w.walls += w1 - w0;
         w.end += wall_clock() - w1;
     }
@@ -1234,7 +1274,8 @@ private:
         if (from >= e) return;
         wait_for_pairs(0, c, c, token, pair_sweep_done);
         const double r = wall_clock();
-        add_pair_records(c, from, e);
+        if (w.mode.ring) add_pair_records<true>(c, from, e);
+        else add_pair_records(c, from, e);
         records += wall_clock() - r;
         walls_and_end(from, e, w, scratch_[c].checks);
     }
@@ -1258,7 +1299,8 @@ private:
             wait_for_pairs(0, c + 1, c, token, pair_sweep_done);
             wait_progress(pairs_done_[c + 1], token, waiting_records_done, c);
             const double r = wall_clock();
-            add_pair_records(c + 1, chunk_[c + 1], settled_from_[c + 1]);
+            if (w.mode.ring) add_pair_records<true>(c + 1, chunk_[c + 1], settled_from_[c + 1]);
+            else add_pair_records(c + 1, chunk_[c + 1], settled_from_[c + 1]);
             records += wall_clock() - r;
             walls_and_end(chunk_[c + 1], settled_from_[c + 1], w, sc.checks);
         }
@@ -1292,7 +1334,7 @@ private:
         const std::size_t b = chunk_[c], e = chunk_[c + 1];
         CheckSums& sums = scratch_[c].checks;
         if (check) start_end_sums(sums);
-        for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums, drift2);
+        for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums, drift2, {});
     }
     /// What chunk c's ahead begin pass measures, reset: the next positions' sums and, for the
     /// step of this parity, its largest squared displacement.
@@ -1312,10 +1354,10 @@ private:
     /// The ahead begin pass of grains [from, to), in cache blocks: its positions summed into
     /// `sums`, its largest squared displacement into `max2`, its frame sample into `frame`.
     void begin_blocks_ahead(std::size_t from, std::size_t to, double dt, const Domain& domain, PositionSums& sums,
-                            double& max2, FrameSample& frame) noexcept {
+                            double& max2, FrameSample& frame, ForceMode mode) noexcept {
         for (std::size_t q = from; q < to; q += block_size) {
             const std::size_t e = std::min(to, q + block_size);
-            begin_block(q, e, dt, domain, sums, false, &max2);
+            begin_block(q, e, dt, domain, sums, false, &max2, mode);
             if constexpr (samples_frame) neighbours_.sample_frame(p_, domain, q, e, frame);
         }
     }
@@ -1328,7 +1370,7 @@ private:
     /// grains are begun). Returns the seconds of the begin pass.
     template <unsigned Periodic, class AfterRows>
     double pair_rows_begun_ahead(const PairView& v, std::size_t c, double dt, const Domain& domain,
-                                 std::uint64_t token, unsigned parity, AfterRows&& after_rows) noexcept {
+                                 std::uint64_t token, unsigned parity, ForceMode mode, AfterRows&& after_rows) noexcept {
         const std::size_t C = chunk_.size() - 1;
         const std::size_t b = chunk_[c], e = chunk_[c + 1], near = near_end(c), tail = e - near;
         ChunkScratch& s = scratch_[c];
@@ -1340,7 +1382,7 @@ private:
         auto wait_for = [&](std::size_t d, std::uint64_t count) { wait_progress(begun_in_[d], token, count, c); };
         auto begin_range = [&](std::size_t from, std::size_t to) {
             const double t = wall_clock();
-            begin_blocks_ahead(from, to, dt, domain, sums, max2, frame);
+            begin_blocks_ahead(from, to, dt, domain, sums, max2, frame, mode);
             t_begin += wall_clock() - t;
         };
         if (tail > 0) begin_range(near, e);
@@ -1366,7 +1408,7 @@ private:
                 }
                 waited_to = reach;
             }
-            kb = block_rows<Periodic>(v, c, at, kb, after_rows);
+            kb = block_rows<Periodic>(v, c, at, kb, after_rows, mode.ring);
         }
         if (near > begun_to) {
             begin_range(begun_to, near);
@@ -1382,17 +1424,18 @@ private:
     }
     /// End kick of particles [b, e) (one cache block) and, on a check step, their sums. With
     /// drift2 (begins_ahead), the largest squared drift of the next begin pass is gathered there.
-    void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, double* drift2 = nullptr) noexcept {
+    void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, double* drift2, ForceMode mode) noexcept {
         if constexpr (fused_begin) {  // the end pass is fused where the begin pass is
             // on a ring step, in runs of consecutive slots, each kicked twice
+            const ForceRing* ring = mode.ring && e > b ? &scratch_[chunk_of(b)].ring : nullptr;  // a block is in one chunk
             for (std::size_t q = b; q < e;) {
-                const std::size_t r = ring_step_ ? ring_.run_end(q, e) : e;
+                const std::size_t r = ring != nullptr ? ring->run_end(q, e) : e;
                 if (check) {
-                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<true, true>(q, r, sums));
-                    else end_run_fused<true, false>(q, r, sums);
+                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<true, true>(q, r, sums, ring));
+                    else end_run_fused<true, false>(q, r, sums, ring);
                 } else {
-                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<false, true>(q, r, sums));
-                    else end_run_fused<false, false>(q, r, sums);
+                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<false, true>(q, r, sums, ring));
+                    else end_run_fused<false, false>(q, r, sums, ring);
                 }
                 q = r;
             }
@@ -1414,16 +1457,16 @@ private:
     /// trajectory; only the sums add in another order. With Check, adds the block's check sums;
     /// with NextDrift, returns its largest squared next drift (else 0).
     template <bool Check, bool NextDrift>
-    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums) noexcept {
+    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, const ForceRing* ring) noexcept {
         if constexpr (rings_forces)
-            if (ring_step_) return end_run_fused<Check, NextDrift, true>(b, e, sums);
-        return end_run_fused<Check, NextDrift, false>(b, e, sums);
+            if (ring != nullptr) return end_run_fused<Check, NextDrift, true>(b, e, sums, ring);
+        return end_run_fused<Check, NextDrift, false>(b, e, sums, nullptr);
     }
     /// Ring: the forces from the ring (grains [b, e) in consecutive slots) and, after the
     /// sums and the bound, the next begin pass's kick with them (kicked_ahead_).
     template <bool Check, bool NextDrift, bool Ring>
-    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums) noexcept {
-        const ParticleColumns c = columns_from(b, Ring);
+    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, const ForceRing* ring) noexcept {
+        const ParticleColumns c = columns_from(b, ring);
         const std::size_t n = e - b;
         const Integ& integ = integrator_;
         const double dt = options_.time_step;
@@ -1452,9 +1495,9 @@ private:
     /// With max2 (begins_ahead), the largest squared displacement is gathered there instead
     /// (every block measured; `moved` is left to the caller).
     bool begin_block(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
-                     bool moved, double* max2 = nullptr) noexcept {
+                     bool moved, double* max2, ForceMode mode) noexcept {
         if constexpr (fused_begin) {
-            const double block_max2 = begin_block_fused(s, f, dt, domain, sums);
+            const double block_max2 = begin_block_fused(s, f, dt, domain, sums, mode);
             if (max2 != nullptr) *max2 = std::max(*max2, block_max2);
             else moved = moved || neighbours_.beyond_half_skin(block_max2);
         } else if constexpr (ranged_begin) {
@@ -1484,33 +1527,37 @@ private:
     /// displacement since the list was built (infinite without a reference).
     /// On a ring step, the body forces go to the ring (in runs of consecutive slots); after a
     /// ring step (kicked_ahead_), the grains only drift.
-    double begin_block_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
+    double begin_block_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
+                             ForceMode mode) noexcept {
         const bool measured = neighbours_.has_reference(p_);
+        const ForceRing* ring = mode.ring && f > s ? &scratch_[chunk_of(s)].ring : nullptr;  // a block is in one chunk
         double max2 = 0.0;
         for (std::size_t b = s; b < f;) {
-            const std::size_t e = ring_step_ ? ring_.run_end(b, f) : f;
-            max2 = std::max(max2, measured ? begin_run_fused<true>(b, e, dt, domain, sums)
-                                           : begin_run_fused<false>(b, e, dt, domain, sums));
+            const std::size_t e = ring != nullptr ? ring->run_end(b, f) : f;
+            max2 = std::max(max2, measured ? begin_run_fused<true>(b, e, dt, domain, sums, mode.kicked, ring)
+                                           : begin_run_fused<false>(b, e, dt, domain, sums, mode.kicked, ring));
             b = e;
         }
         return measured ? max2 : std::numeric_limits<double>::infinity();
     }
     template <bool Measured>
-    double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
+    double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
+                           bool kicked, const ForceRing* ring) noexcept {
         if constexpr (rings_forces) {
-            if (ring_step_)
-                return kicked_ahead_ ? begin_run_fused<Measured, false, true>(s, f, dt, domain, sums)
-                                     : begin_run_fused<Measured, true, true>(s, f, dt, domain, sums);
-            if (kicked_ahead_) return begin_run_fused<Measured, false, false>(s, f, dt, domain, sums);
+            if (ring != nullptr)
+                return kicked ? begin_run_fused<Measured, false>(s, f, dt, domain, sums, ring)
+                              : begin_run_fused<Measured, true>(s, f, dt, domain, sums, ring);
+            if (kicked) return begin_run_fused<Measured, false>(s, f, dt, domain, sums, nullptr);
         }
-        return begin_run_fused<Measured, true, false>(s, f, dt, domain, sums);
+        return begin_run_fused<Measured, true>(s, f, dt, domain, sums, nullptr);
     }
-    /// Grains [s, f): Kick, the whole begin_particle, else only its drift; Ring, the body
-    /// forces into the ring (their slots consecutive).
-    template <bool Measured, bool Kick, bool Ring>
-    double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
-        const ParticleColumns c = columns_from(s, false);
-        const ParticleColumns seed = Ring ? columns_from(s, true) : c;  // where F = m g, T = 0 go
+    /// Grains [s, f): Kick, the whole begin_particle, else only its drift; with a ring, the
+    /// body forces into it (their slots consecutive).
+    template <bool Measured, bool Kick>
+    double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
+                           const ForceRing* ring) noexcept {
+        const ParticleColumns c = columns_from(s, nullptr);
+        const ParticleColumns seed = ring != nullptr ? columns_from(s, ring) : c;  // where F = m g, T = 0 go
         const std::size_t n = f - s;
         const Vec3 g = boundary_.gravity();
         const auto moved = neighbours_.displacements(domain);
@@ -1600,7 +1647,7 @@ private:
                 ring_step_ = ahead && end_step && begin_next && n >= options_.ring_forces_min_particles &&
                              n - tail <= n / 4;
                 if (ring_step_) {
-                    ring_.size_for(begin_span_, n, tail);
+                    s.ring.size_for(begin_span_, 0, 0, tail, n);
                     if (prof) ++profile_.ring_steps;
                 }
             }
@@ -1608,7 +1655,7 @@ private:
             FrameSample frame;  // the frame estimate's sample (samples_frame), taken in the ahead begin
             auto begin_ahead_range = [&](std::size_t from, std::size_t to) {
                 const double tb = profile_now();
-                begin_blocks_ahead(from, to, dt, domain, next_positions, begin_max2_, frame);
+                begin_blocks_ahead(from, to, dt, domain, next_positions, begin_max2_, frame, serial_mode());
                 t_begin += profile_now() - tb;
             };
             std::size_t begun_to = 0;  // the ahead begin has done [0, begun_to) and [tail, n)
@@ -1639,9 +1686,9 @@ private:
                 if (ring_step_) wall_forces<true>(b, e, s.wall_contacts, s.wall_excess);
                 else wall_forces(b, e, s.wall_contacts, s.wall_excess);
                 const double t2 = profile_now();
-                if (end_step) end_block(b, e, check, s.checks, bound_next ? &drift2 : nullptr);
+                if (end_step) end_block(b, e, check, s.checks, bound_next ? &drift2 : nullptr, serial_mode());
                 const double t3 = profile_now();
-                if (begin_in_blocks) moved = begin_block(b, e, dt, domain, next_positions, moved);
+                if (begin_in_blocks) moved = begin_block(b, e, dt, domain, next_positions, moved, nullptr, serial_mode());
                 t_walls += t2 - t1;
                 t_end += t3 - t2;
                 t_begin += profile_now() - t3;
@@ -1684,7 +1731,7 @@ private:
                 }
                 begun_ = go_on && !begin_ahead_;
                 if (begun_) {
-                    begin_chunk(0, dt, domain, step_ + 1);
+                    begin_chunk(0, dt, domain, step_ + 1, serial_mode());
                     kicked_ahead_ = false;
                 }
             }
@@ -1725,11 +1772,29 @@ private:
             if (verdict_read_.size() != team_size) verdict_read_.resize(team_size);
             bool ahead_failed = false;  // a step began ahead with a grain beyond the limit (a bug)
             double ahead_failed_max2 = 0.0;
+            // ring steps (ForceRing) in this region: with a full team, in the steps that begin
+            // ahead and that another step of the run follows, when no chunk's head and tail (its
+            // grains with slots of their own) are more than half of it
+            bool region_rings = false;
+            if constexpr (rings_forces) {
+                region_rings = use_ahead && p_.size() >= options_.ring_forces_min_particles;
+                for (std::size_t c = 0; region_rings && c < C; ++c) {
+                    const std::size_t b = chunk_[c], e = chunk_[c + 1], from = settled_from_[c];
+                    const std::size_t to = std::max(from, std::min(settled_to_[c], near_end(c)));
+                    region_rings = 2 * ((from - b) + (e - to)) <= e - b;
+                }
+                for (std::size_t c = 0; region_rings && c < C; ++c) {
+                    const std::size_t from = settled_from_[c];
+                    scratch_[c].ring.size_for(begin_span_, chunk_[c], from,
+                                              std::max(from, std::min(settled_to_[c], near_end(c))), chunk_[c + 1]);
+                }
+            }
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
                 bool step_seeded = seeded, step_check = check, step_begin_next = begin_next;
                 bool step_ahead = false;  // this step's begin pass runs in its pair sweep
+                bool step_kicked = kicked_ahead_;  // the velocities carry this step's begin kick
                 double waited = 0.0;  // (profile) this thread's seconds at the barriers
                 const auto team = nt;  // clang 14 cannot capture a structured binding
                 const bool overlapped = nt == C;  // one chunk per thread: no barrier after the pairs
@@ -1776,21 +1841,25 @@ private:
                     if (s > 0)
                         for (std::size_t d = 0; d < nt; ++d)
                             if (d != tid) wait_progress(verdict_read_[d], token - 1, 1, tid);
+                    // a ring step: its forces in the chunks' rings, each grain kicked twice
+                    const bool step_ring = region_rings && overlapped && step_ahead && end_step && step_begin_next;
                     PostPairWork work;
                     work.end_step = end_step;
                     work.check = step_check;
+                    work.mode = {step_ring, step_kicked};
                     if (overlapped && bound_next) work.drift2 = &scratch_[tid].next_drift2[parity];
                     if (overlapped && end_step && step_check) start_end_sums(scratch_[tid].checks);
                     const auto settled_post = settled_after_rows(tid, token, work);
                     if (step_ahead && overlapped) {
                         const double a = wall_clock(), w = scratch_[tid].progress_wait;
-                        t_ahead = pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity, settled_post);
+                        t_ahead = pair_rows_begun_ahead<Periodic>(v, tid, dt, domain, token, parity, work.mode, settled_post);
                         add_pair_phase_time(tid, (wall_clock() - a) - (scratch_[tid].progress_wait - w));
                     } else {
                         if (step_ahead) {  // a smaller team than chunks: every chunk begins first
                             for (std::size_t c = tid; c < C; c += nt) {
                                 const AheadMeasures m = start_ahead_measures(c, parity);
-                                begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, m.sums, m.max2, m.frame);
+                                begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, m.sums, m.max2, m.frame,
+                                                   {false, step_kicked});
                             }
                             wait_at_barrier();
                         }
@@ -1885,7 +1954,7 @@ private:
                     if (begin && !next_ahead) {
                         for (std::size_t c = tid; c < C; c += nt) {
                             const double a = wall_clock();
-                            begin_chunk(c, dt, domain, first_step + s + 1);
+                            begin_chunk(c, dt, domain, first_step + s + 1, {false, step_ring});
                             scratch_[c].busy += wall_clock() - a;
                         }
                     }
@@ -1908,6 +1977,7 @@ private:
                         profile_.end_wait += t7 - t6;
                         profile_.begin_pass += t8 - t7 + t_ahead;
                         if (step_ahead) ++profile_.begun_ahead;
+                        if (step_ring) ++profile_.ring_steps;
                         if (overlapped) ++profile_.post_without_barrier;
                     }
                     if (next_ahead) {  // on with the next step: no begin pass, no rebuild test here
@@ -1920,6 +1990,7 @@ private:
                         }
                         step_seeded = true;
                         step_ahead = true;
+                        step_kicked = step_ring;  // the next step's begin pass, ahead in its sweep
                         step_check = check_step(first_step + s + 1);
                         step_begin_next = s + 1 < more;
                         continue;
@@ -1936,6 +2007,7 @@ private:
                         if (tid == 0) {
                             begun_ = begin;
                             balance_whole_step_ = overlapped;
+                            kicked_ahead_ = step_ring && !begin;  // (a failed check: no begin pass took the kick)
                         }
                         if (prof) profile_.thread_wait[tid] += waited;
                         break;
@@ -1947,6 +2019,7 @@ private:
                     }
                     step_seeded = true;
                     step_ahead = false;
+                    step_kicked = false;  // the next step's begin pass ran (begin_chunk)
                     step_check = check_step(first_step + s + 1);
                     step_begin_next = s + 1 < more;
                 }
@@ -2075,11 +2148,12 @@ private:
                 excess = std::max(excess, kin.overlap - frac * r);
                 const ContactForce f = Contact::evaluate(tables_.wall[static_cast<std::size_t>(p_.species[i])], kin,
                                                          hist[q], dt);
-                const std::size_t k = Ring ? ring_.slot(i) : i;
-                double *fx = Ring ? ring_.f[0].data() : p_.fx.data(), *fy = Ring ? ring_.f[1].data() : p_.fy.data(),
-                       *fz = Ring ? ring_.f[2].data() : p_.fz.data();
-                double *tx = Ring ? ring_.f[3].data() : p_.tx.data(), *ty = Ring ? ring_.f[4].data() : p_.ty.data(),
-                       *tz = Ring ? ring_.f[5].data() : p_.tz.data();
+                ForceRing& ring = scratch_[Ring ? chunk_of(b) : 0].ring;  // [b, e) is in one chunk
+                const std::size_t k = Ring ? ring.slot(i) : i;
+                double *fx = Ring ? ring.f[0].data() : p_.fx.data(), *fy = Ring ? ring.f[1].data() : p_.fy.data(),
+                       *fz = Ring ? ring.f[2].data() : p_.fz.data();
+                double *tx = Ring ? ring.f[3].data() : p_.tx.data(), *ty = Ring ? ring.f[4].data() : p_.ty.data(),
+                       *tz = Ring ? ring.f[5].data() : p_.tz.data();
                 fx[k] += f.force.x; fy[k] += f.force.y; fz[k] += f.force.z;
                 const Vec3 nxf = cross(nrm, f.tangential);
                 tx[k] -= r * nxf.x; ty[k] -= r * nxf.y; tz[k] -= r * nxf.z;
@@ -2333,7 +2407,6 @@ private:
     double previous_kinetic_energy_ = std::numeric_limits<double>::infinity();
     double history_dt_ = 0.0;  ///< dt given to the contact histories: time_step, 0 in setup_evaluation()
     bool forces_seeded_ = false;  ///< the begin pass set F = m g, T = 0 for the coming force evaluation
-    ForceRing ring_;              ///< a ring step's forces (rings_forces)
     bool ring_step_ = false;      ///< this step's forces live in ring_, and its end pass kicks twice
     /// The velocities carry the next begin pass's kick already (the last step was a ring step):
     /// that begin pass only drifts.
