@@ -715,10 +715,17 @@ TEST_CASE("the begin pass run ahead in the force sweep changes nothing, across a
     CHECK(three.profile().begun_ahead > 250);
     CHECK(separate.profile().begun_ahead == 0);
     CHECK(threaded_separate.profile().begun_ahead == 0);
+    // the forces in the ring by default at this size (the tail across the seam in slots of
+    // its own), against none without the ahead begin
+    CHECK(ahead.profile().ring_steps > 250);
+    CHECK(separate.profile().ring_steps == 0);
+    CHECK(threaded_separate.profile().ring_steps == 0);
     // with a full team, the post-pair phase runs without a barrier here too: the last chunk's
     // grains across the seam (a tail of waiting grains) are finished by its own thread
 #ifdef _OPENMP
     if (omp_get_thread_limit() >= 3) {
+        CHECK(threaded.profile().ring_steps > 250);
+        CHECK(three.profile().ring_steps > 250);
         CHECK(threaded.profile().post_without_barrier > 250);
         CHECK(three.profile().post_without_barrier > 250);
         CHECK(threaded_separate.profile().post_without_barrier > 250);
@@ -808,14 +815,12 @@ TEST_CASE("forces kept only in the ring give the serial bits", "[determinism][th
     // over three rebuilds, also when the run is cut into pieces (the last step of each run
     // keeps its forces in the particle arrays, and the next run's first step kicks with them).
     const auto make = [](int threads, bool ring) {
-        auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
         SimulationOptions o;
         o.time_step = 2e-5;
         o.threads = threads;
         o.profile = true;
         if (ring) o.begin_ahead_min_particles = o.ring_forces_min_particles = 0;
-        return ChuteSimulation(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
-                               setup.materials, o, VerletList());
+        return long_flowing_cell(1, o);
     };
     auto ring = make(1, true), pieces = make(1, true), plain = make(1, false), two = make(2, false);
     auto two_ring = make(2, true), three_ring = make(3, true), two_pieces = make(2, true);
@@ -847,85 +852,61 @@ TEST_CASE("forces kept only in the ring give the serial bits", "[determinism][th
     }
 }
 
-TEST_CASE("a fault in a ring step leaves the velocities with the next kick given", "[checks]") {
-    // A settling bed with the begin pass ahead and the force ring forced on, on one thread and
-    // on two, until the overlap check fails: run() and single steps stop at the same step with
-    // the same message and the same positions, except that the ring step has given each grain
-    // the next step's half kick with the failing step's forces already: v = v_single + dt/2
-    // F/m and w = w_single + dt/2 T/I, to the bit.
-    const ChuteParameters c = testing::settling_bed(6, 8, 2);
-    const MaterialTable m = testing::settling_materials();
-    for (const int threads : {1, 2}) {
-    INFO(threads << " threads");
-    SimulationOptions o{testing::settling_dt};
-    o.max_overlap_fraction = 0.001;
-    o.begin_ahead_min_particles = o.ring_forces_min_particles = 0;
-    o.threads = threads;
-    o.profile = true;
-    auto a = make_chute_simulation(c, m, o);
-    auto b = make_chute_simulation(c, m, o);
-    std::string in_run, stepwise;
-    try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
-    for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
-        try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
-    }
-    INFO(in_run);
-    REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
-#ifdef _OPENMP
-    const bool full_team = omp_get_thread_limit() >= threads;
-#else
-    const bool full_team = threads == 1;
-#endif
-    if (full_team) CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
-    if (a.profile().ring_steps == 0) {  // a smaller team: no ring, the state of single steps
-        check_same_state(a, b);
-        continue;
-    }
-    CHECK(b.profile().ring_steps == 0);    // single steps never do
-    CHECK(in_run == stepwise);
-    CHECK(a.step_count() == b.step_count());
-    const ParticleData &p = a.particles(), &q = b.particles();
-    CHECK(p.x == q.x);
-    CHECK(p.z == q.z);
-    const double h = 0.5 * testing::settling_dt;
-    std::size_t differ = 0, moved = 0;
-    for (std::size_t i = 0; i < q.size(); ++i) {
-        const double vx = q.vx[i] + h * q.inv_mass[i] * q.fx[i], vz = q.vz[i] + h * q.inv_mass[i] * q.fz[i];
-        const double wy = q.wy[i] + h * q.inv_inertia[i] * q.ty[i];
-        if (p.vx[i] != vx || p.vz[i] != vz || p.wy[i] != wy) ++differ;
-        if (p.vz[i] != q.vz[i]) ++moved;
-    }
-    CHECK(differ == 0);
-    CHECK(moved > q.size() / 2);  // the kick is there (gravity alone gives every grain one)
-    }
-}
-
 TEST_CASE("a fault in a run with the begin pass ahead is reported at its own step", "[checks]") {
     // As for threads above: the failing step of run() and of single steps give the same
     // message and the same state, with the ahead begin forced on (a settling bed), on one
-    // thread and on two.
+    // thread and on two. With the force ring forced on too, the same step, message and
+    // positions, except that the ring step has given each grain the next step's half kick with
+    // the failing step's forces already: v = v_single + dt/2 F/m and w = w_single + dt/2 T/I,
+    // to the bit.
     const ChuteParameters c = testing::settling_bed(6, 8, 2);
     const MaterialTable m = testing::settling_materials();
-    for (const int threads : {1, 2}) {
-        INFO(threads << " threads");
-        SimulationOptions o{testing::settling_dt};
-        o.max_overlap_fraction = 0.001;
-        o.begin_ahead_min_particles = 0;
-        o.threads = threads;
-        o.profile = true;
-        auto a = make_chute_simulation(c, m, o);
-        auto b = make_chute_simulation(c, m, o);
-        std::string in_run, stepwise;
-        try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
-        for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
-            try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+    for (const bool ring : {false, true})
+        for (const int threads : {1, 2}) {
+            INFO(threads << " threads, ring " << ring);
+            SimulationOptions o{testing::settling_dt};
+            o.max_overlap_fraction = 0.001;
+            o.begin_ahead_min_particles = 0;
+            if (ring) o.ring_forces_min_particles = 0;
+            o.threads = threads;
+            o.profile = true;
+            auto a = make_chute_simulation(c, m, o);
+            auto b = make_chute_simulation(c, m, o);
+            std::string in_run, stepwise;
+            try { a.run(30000); } catch (const simulation_error& e) { in_run = e.what(); }
+            for (int s = 0; s < 30000 && stepwise.empty(); ++s) {
+                try { b.step(); } catch (const simulation_error& e) { stepwise = e.what(); }
+            }
+            INFO(in_run);
+            REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
+            CHECK(a.profile().begun_ahead > 1000);  // the steps before the fault began ahead
+            CHECK(b.profile().begun_ahead == 0);    // single steps never do
+            CHECK(b.profile().ring_steps == 0);
+            CHECK(in_run == stepwise);
+            CHECK(a.step_count() == b.step_count());
+#ifdef _OPENMP
+            const bool full_team = omp_get_thread_limit() >= threads;
+#else
+            const bool full_team = threads == 1;
+#endif
+            if (!ring || !full_team) {  // no ring (threads ring only with a full team)
+                CHECK(a.profile().ring_steps == 0);
+                check_same_state(a, b);
+                continue;
+            }
+            CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
+            const ParticleData &p = a.particles(), &q = b.particles();
+            CHECK(p.x == q.x);
+            CHECK(p.z == q.z);
+            const double h = 0.5 * testing::settling_dt;
+            std::size_t differ = 0, kicked = 0;
+            for (std::size_t i = 0; i < q.size(); ++i) {
+                const double vx = q.vx[i] + h * q.inv_mass[i] * q.fx[i], vz = q.vz[i] + h * q.inv_mass[i] * q.fz[i];
+                const double wy = q.wy[i] + h * q.inv_inertia[i] * q.ty[i];
+                if (p.vx[i] != vx || p.vz[i] != vz || p.wy[i] != wy) ++differ;
+                if (p.vz[i] != q.vz[i]) ++kicked;
+            }
+            CHECK(differ == 0);
+            CHECK(kicked > q.size() / 2);  // the kick is there (gravity alone gives every grain one)
         }
-        INFO(in_run);
-        REQUIRE_THAT(in_run, Catch::Contains("overlap too large"));
-        CHECK(a.profile().begun_ahead > 1000);  // the steps before the fault began ahead
-        CHECK(b.profile().begun_ahead == 0);    // single steps never do
-        CHECK(in_run == stepwise);
-        CHECK(a.step_count() == b.step_count());
-        check_same_state(a, b);
-    }
 }

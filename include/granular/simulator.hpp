@@ -475,7 +475,7 @@ private:
     }
     /// Particle columns from grain b on (column[0] is grain b's); with a ring, the force and
     /// torque columns are its from b's slot on (grains [b, ring->run_end(b, .)) only).
-    ParticleColumns columns_from(std::size_t b, const ForceRing* ring) noexcept {
+    ParticleColumns columns_from(std::size_t b, ForceRing* ring) noexcept {
         ParticleColumns c = p_.columns();
         for (double** a : {&c.x, &c.y, &c.z, &c.vx, &c.vy, &c.vz, &c.wx, &c.wy, &c.wz, &c.fx, &c.fy, &c.fz, &c.tx, &c.ty, &c.tz})
             *a += b;
@@ -483,7 +483,7 @@ private:
         if (ring != nullptr) {
             const std::size_t q = ring->slot(b);
             double** to[6] = {&c.fx, &c.fy, &c.fz, &c.tx, &c.ty, &c.tz};
-            for (std::size_t k = 0; k < 6; ++k) *to[k] = const_cast<double*>(ring->f[k].data()) + q;
+            for (std::size_t k = 0; k < 6; ++k) *to[k] = ring->f[k].data() + q;
         }
         return c;
     }
@@ -1358,7 +1358,7 @@ private:
         for (std::size_t q = from; q < to; q += block_size) {
             const std::size_t e = std::min(to, q + block_size);
             begin_block(q, e, dt, domain, sums, false, &max2, mode);
-            if constexpr (samples_frame) neighbours_.sample_frame(p_, domain, q, e, frame);
+            if constexpr (samples_frame) neighbours_.sample_range(p_, domain, q, e, frame);  // (ahead: on a current list)
         }
     }
     /// threads_begin_ahead: the pairs of chunk c with the chunk's begin pass ahead of its rows,
@@ -1427,7 +1427,7 @@ private:
     void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, double* drift2, ForceMode mode) noexcept {
         if constexpr (fused_begin) {  // the end pass is fused where the begin pass is
             // on a ring step, in runs of consecutive slots, each kicked twice
-            const ForceRing* ring = mode.ring && e > b ? &scratch_[chunk_of(b)].ring : nullptr;  // a block is in one chunk
+            ForceRing* ring = mode.ring && e > b ? &scratch_[chunk_of(b)].ring : nullptr;  // a block is in one chunk
             for (std::size_t q = b; q < e;) {
                 const std::size_t r = ring != nullptr ? ring->run_end(q, e) : e;
                 if (check) {
@@ -1457,7 +1457,7 @@ private:
     /// trajectory; only the sums add in another order. With Check, adds the block's check sums;
     /// with NextDrift, returns its largest squared next drift (else 0).
     template <bool Check, bool NextDrift>
-    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, const ForceRing* ring) noexcept {
+    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring) noexcept {
         if constexpr (rings_forces)
             if (ring != nullptr) return end_run_fused<Check, NextDrift, true>(b, e, sums, ring);
         return end_run_fused<Check, NextDrift, false>(b, e, sums, nullptr);
@@ -1465,7 +1465,7 @@ private:
     /// Ring: the forces from the ring (grains [b, e) in consecutive slots) and, after the
     /// sums and the bound, the next begin pass's kick with them (kicked_ahead_).
     template <bool Check, bool NextDrift, bool Ring>
-    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, const ForceRing* ring) noexcept {
+    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring) noexcept {
         const ParticleColumns c = columns_from(b, ring);
         const std::size_t n = e - b;
         const Integ& integ = integrator_;
@@ -1530,7 +1530,7 @@ private:
     double begin_block_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
                              ForceMode mode) noexcept {
         const bool measured = neighbours_.has_reference(p_);
-        const ForceRing* ring = mode.ring && f > s ? &scratch_[chunk_of(s)].ring : nullptr;  // a block is in one chunk
+        ForceRing* ring = mode.ring && f > s ? &scratch_[chunk_of(s)].ring : nullptr;  // a block is in one chunk
         double max2 = 0.0;
         for (std::size_t b = s; b < f;) {
             const std::size_t e = ring != nullptr ? ring->run_end(b, f) : f;
@@ -1542,7 +1542,7 @@ private:
     }
     template <bool Measured>
     double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
-                           bool kicked, const ForceRing* ring) noexcept {
+                           bool kicked, ForceRing* ring) noexcept {
         if constexpr (rings_forces) {
             if (ring != nullptr)
                 return kicked ? begin_run_fused<Measured, false>(s, f, dt, domain, sums, ring)
@@ -1555,7 +1555,7 @@ private:
     /// body forces into it (their slots consecutive).
     template <bool Measured, bool Kick>
     double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
-                           const ForceRing* ring) noexcept {
+                           ForceRing* ring) noexcept {
         const ParticleColumns c = columns_from(s, nullptr);
         const ParticleColumns seed = ring != nullptr ? columns_from(s, ring) : c;  // where F = m g, T = 0 go
         const std::size_t n = f - s;

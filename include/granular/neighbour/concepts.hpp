@@ -61,6 +61,7 @@ template <class N>
 concept SampledKeepNeighbourSearch =
     requires(N& n, const N& cn, const ParticleData& p, const Domain& d, std::size_t b, typename N::FrameSample& s) {
         cn.sample_frame(p, d, b, b, s);
+        { cn.sample_range(p, d, b, b, s) } noexcept;  // the same without its checks
         n.keep(std::as_const(s), d);
         s.merge(std::as_const(s));
     };

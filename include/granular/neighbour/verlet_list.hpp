@@ -95,6 +95,29 @@ public:
                                               b, e, p.size()));
         sample_range(p, d, b, e, sample);
     }
+    /// sample_frame without its checks, for passes that cannot throw: the caller guarantees
+    /// has_reference(p) and b <= e <= p.size().
+    void sample_range(const ParticleData& p, const Domain& d, std::size_t b, std::size_t e,
+                      FrameSample& sample) const noexcept {
+        const auto L = d.periods();
+        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
+        const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
+        const std::size_t start = (b + sample_stride - 1) / sample_stride * sample_stride;
+        for (int a = 0; a < 3; ++a) {
+            if (!d.periodic[a] || !shift_allowed_[a]) continue;
+            double lo = sample.lo[a], hi = sample.hi[a];
+            const double* x = coord[a]->data();
+            const float* x0 = ref[a]->data();
+            for (std::size_t i = start; i < e; i += sample_stride) {
+                const double dev =
+                    wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
+                lo = std::min(lo, dev);
+                hi = std::max(hi, dev);
+            }
+            sample.lo[a] = lo;
+            sample.hi[a] = hi;
+        }
+    }
     /// keep() from the merged sample of every particle (sample_frame over ranges that cover
     /// them all, taken at the positions keep() would read; the shift unchanged since). Shift
     /// for the next test: per periodic axis, the displacement of the flow now (the shift this
@@ -206,28 +229,6 @@ public:
     }
 
 private:
-    /// sample_frame without the checks.
-    void sample_range(const ParticleData& p, const Domain& d, std::size_t b, std::size_t e,
-                      FrameSample& sample) const noexcept {
-        const auto L = d.periods();
-        const std::vector<double>* coord[3] = {&p.x, &p.y, &p.z};
-        const std::vector<float>* ref[3] = {&x0_, &y0_, &z0_};
-        const std::size_t start = (b + sample_stride - 1) / sample_stride * sample_stride;
-        for (int a = 0; a < 3; ++a) {
-            if (!d.periodic[a] || !shift_allowed_[a]) continue;
-            double lo = sample.lo[a], hi = sample.hi[a];
-            const double* x = coord[a]->data();
-            const float* x0 = ref[a]->data();
-            for (std::size_t i = start; i < e; i += sample_stride) {
-                const double dev =
-                    wrapped_difference<true>(x[i] - static_cast<double>(x0[i]) - shift_[a], L[a], 0.5 * L[a]);
-                lo = std::min(lo, dev);
-                hi = std::max(hi, dev);
-            }
-            sample.lo[a] = lo;
-            sample.hi[a] = hi;
-        }
-    }
     void reset_frame() noexcept { shift_ = predicted_ = last_ = {0.0, 0.0, 0.0}; }
     /// Reference positions in single precision (12 B per particle instead of 24). Rounding
     /// moves a reference by at most |x| 2^-24 per axis, so the test rebuilds when the computed
