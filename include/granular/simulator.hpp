@@ -460,6 +460,21 @@ private:
             for (auto& c : f) c.resize((head_to - from) + width + (to - ring_to));
         }
     };
+    /// The force and torque columns a pass adds to: the particle arrays, or a ring's slots
+    /// (grain i at force_index<Ring>(ring, i); the ring is not read without Ring).
+    struct ForceColumns {
+        double *fx, *fy, *fz, *tx, *ty, *tz;
+    };
+    template <bool Ring>
+    ForceColumns force_columns(ForceRing* ring) noexcept {
+        if constexpr (Ring) return {ring->f[0].data(), ring->f[1].data(), ring->f[2].data(), ring->f[3].data(), ring->f[4].data(), ring->f[5].data()};
+        else return {p_.fx.data(), p_.fy.data(), p_.fz.data(), p_.tx.data(), p_.ty.data(), p_.tz.data()};
+    }
+    template <bool Ring>
+    static std::size_t force_index(const ForceRing* ring, std::size_t i) noexcept {
+        if constexpr (Ring) return ring->slot(i);
+        else return i;
+    }
     /// Where a pass's forces live and whether its begin pass kicks: a ring step's forces in
     /// the chunks' rings; after a ring step the velocities carry the begin pass's kick.
     struct ForceMode {
@@ -1070,15 +1085,10 @@ private:
         const Vec3* old_spring = pairs_.segment(c).springs.data();
         Vec3* new_spring = s.next_springs.data();
         std::size_t read = s.spring_read, written = s.spring_written;
-        ForceRing& ring = s.ring;  // chunk c's (its direct additions go to its own grains only)
-        double *fx = Ring ? ring.f[0].data() : p_.fx.data(), *fy = Ring ? ring.f[1].data() : p_.fy.data(),
-               *fz = Ring ? ring.f[2].data() : p_.fz.data();
-        double *tx = Ring ? ring.f[3].data() : p_.tx.data(), *ty = Ring ? ring.f[4].data() : p_.ty.data(),
-               *tz = Ring ? ring.f[5].data() : p_.tz.data();
-        auto at = [&ring](std::size_t i) noexcept {  // grain i's place in the force columns
-            if constexpr (Ring) return ring.slot(i);
-            else return i;
-        };
+        ForceRing* ring = &s.ring;  // chunk c's (its direct additions go to its own grains only)
+        const ForceColumns F = force_columns<Ring>(ring);  // (not a structured binding: clang 14 cannot capture one)
+        double *fx = F.fx, *fy = F.fy, *fz = F.fz, *tx = F.tx, *ty = F.ty, *tz = F.tz;
+        auto at = [ring](std::size_t i) noexcept { return force_index<Ring>(ring, i); };
         const std::uint8_t* waits = waits_for_records_.data();
         double excess = -std::numeric_limits<double>::infinity();
         constexpr std::size_t none = std::numeric_limits<std::size_t>::max();
@@ -1196,15 +1206,10 @@ private:
     /// Ring: into chunk c's ring (ring steps).
     template <bool Ring = false>
     void add_pair_records(std::size_t c, std::size_t b, std::size_t e) noexcept {
-        ForceRing& ring = scratch_[c].ring;
-        double *fx = Ring ? ring.f[0].data() : p_.fx.data(), *fy = Ring ? ring.f[1].data() : p_.fy.data(),
-               *fz = Ring ? ring.f[2].data() : p_.fz.data();
-        double *tx = Ring ? ring.f[3].data() : p_.tx.data(), *ty = Ring ? ring.f[4].data() : p_.ty.data(),
-               *tz = Ring ? ring.f[5].data() : p_.tz.data();
-        auto at = [&ring](std::size_t i) noexcept {  // grain i's place in the force columns
-            if constexpr (Ring) return ring.slot(i);
-            else return i;
-        };
+        ForceRing* ring = Ring ? &scratch_[c].ring : nullptr;
+        const ForceColumns F = force_columns<Ring>(ring);  // (not a structured binding: clang 14 cannot capture one)
+        double *fx = F.fx, *fy = F.fy, *fz = F.fz, *tx = F.tx, *ty = F.ty, *tz = F.tz;
+        auto at = [ring](std::size_t i) noexcept { return force_index<Ring>(ring, i); };
         auto add = [&](const SecondShare& r) {
             const std::size_t q = at(r.j);
             fx[q] -= r.force.x; fy[q] -= r.force.y; fz[q] -= r.force.z;
@@ -2123,6 +2128,8 @@ private:
     /// Ring: the forces go to the ring's slots (ring steps).
     template <bool Ring = false>
     void wall_forces(std::size_t b, std::size_t e, std::size_t& contacts, double& excess) noexcept {
+        ForceRing* ring = Ring ? &scratch_[chunk_of(b)].ring : nullptr;  // [b, e) is in one chunk
+        const ForceColumns F = force_columns<Ring>(ring);
         const auto walls = boundary_.walls();
         const double dt = history_dt_;  // spring increment: 0 in a setup evaluation
         const double frac = options_.max_overlap_fraction;
@@ -2148,15 +2155,10 @@ private:
                 excess = std::max(excess, kin.overlap - frac * r);
                 const ContactForce f = Contact::evaluate(tables_.wall[static_cast<std::size_t>(p_.species[i])], kin,
                                                          hist[q], dt);
-                ForceRing& ring = scratch_[Ring ? chunk_of(b) : 0].ring;  // [b, e) is in one chunk
-                const std::size_t k = Ring ? ring.slot(i) : i;
-                double *fx = Ring ? ring.f[0].data() : p_.fx.data(), *fy = Ring ? ring.f[1].data() : p_.fy.data(),
-                       *fz = Ring ? ring.f[2].data() : p_.fz.data();
-                double *tx = Ring ? ring.f[3].data() : p_.tx.data(), *ty = Ring ? ring.f[4].data() : p_.ty.data(),
-                       *tz = Ring ? ring.f[5].data() : p_.tz.data();
-                fx[k] += f.force.x; fy[k] += f.force.y; fz[k] += f.force.z;
+                const std::size_t k = force_index<Ring>(ring, i);
+                F.fx[k] += f.force.x; F.fy[k] += f.force.y; F.fz[k] += f.force.z;
                 const Vec3 nxf = cross(nrm, f.tangential);
-                tx[k] -= r * nxf.x; ty[k] -= r * nxf.y; tz[k] -= r * nxf.z;
+                F.tx[k] -= r * nxf.x; F.ty[k] -= r * nxf.y; F.tz[k] -= r * nxf.z;
             }
         }
     }
