@@ -294,7 +294,8 @@ public:
         for (const auto& w : wall_spring_) b += w.capacity() * sizeof(Vec3);
         for (const auto& w : wall_candidates_) b += w.capacity() * sizeof(std::uint32_t);
         for (const auto& c : scratch_)
-            b += (c.local.capacity() + c.remote.capacity()) * sizeof(SecondShare) + c.rows.capacity() * sizeof(RowShare) +
+            b += (c.local.capacity() + c.remote.capacity() + c.head_local.capacity()) * sizeof(SecondShare) +
+                 (c.rows.capacity() + c.head_rows.capacity()) * sizeof(RowShare) +
                  (c.checks.positions[0].closest.capacity() + c.checks.positions[1].closest.capacity()) * sizeof(double) +
                  sizeof(ChunkScratch);
         b += (chunk_.capacity() + pair_chunk_.capacity()) * sizeof(std::size_t) + chunk_share_.capacity() * sizeof(double);
@@ -882,6 +883,11 @@ private:
     struct alignas(64) ChunkScratch {
         std::vector<SecondShare> local, remote;  ///< second in this chunk / in a later chunk
         std::vector<RowShare> rows;
+        /// The records of the chunk's head [chunk start, settled_from_) (second / row in it),
+        /// apart from the others: the thread before reads them while this chunk's sweep goes
+        /// on and records its tail, whose appends must not move them (a reallocation would).
+        std::vector<SecondShare> head_local;
+        std::vector<RowShare> head_rows;
         /// the springs this evaluation writes for the chunk's pairs (swapped with the pair
         /// list's segment afterwards); spring_read / spring_written: cursors in the old / new
         std::vector<Vec3> next_springs;
@@ -958,13 +964,17 @@ private:
             // records are made for touching pairs only: room for what the touched pairs of the
             // last evaluation would record in the new chunk, + 25 % for contacts that begin
             for (std::size_t q = 0; q < C; ++q) {
-                std::size_t local = 0, remote = 0, rows = 0;
+                std::size_t local = 0, remote = 0, rows = 0, head_local = 0, head_rows = 0;
+                const std::size_t head_end = settled_from_[q];
                 for (std::size_t k = pair_chunk_[q], row = n; k < pair_chunk_[q + 1]; ++k) {
                     if (!pairs_.touched[k]) continue;
                     const std::size_t i = pairs_.first[k], j = pairs_.second[k];
                     if (j >= chunk_[q + 1]) ++remote;
-                    else if (waits_for_records_[j]) ++local;
-                    if (i != row && waits_for_records_[i]) { ++rows; row = i; }
+                    else if (waits_for_records_[j]) ++(j < head_end ? head_local : local);
+                    if (i != row && waits_for_records_[i]) {
+                        ++(i < head_end ? head_rows : rows);
+                        row = i;
+                    }
                 }
                 auto& s = scratch_[q];
                 // a buffer grown far beyond this (by doubling, or for other chunks) is released
@@ -976,6 +986,8 @@ private:
                 fit(s.local, local);
                 fit(s.rows, rows);
                 fit(s.remote, remote);
+                fit(s.head_local, head_local);
+                fit(s.head_rows, head_rows);
             }
         }
         // sized here (no allocation in the parallel passes); the values of this step's begin pass stay
@@ -1056,6 +1068,8 @@ private:
         s.local.clear();
         s.remote.clear();
         s.rows.clear();
+        s.head_local.clear();
+        s.head_rows.clear();
         s.contacts = 0;
         s.excess = -std::numeric_limits<double>::infinity();
         start_springs(s);
@@ -1090,6 +1104,8 @@ private:
         double *fx = F.fx, *fy = F.fy, *fz = F.fz, *tx = F.tx, *ty = F.ty, *tz = F.tz;
         auto at = [ring](std::size_t i) noexcept { return force_index<Ring>(ring, i); };
         const std::uint8_t* waits = waits_for_records_.data();
+        // the chunk's head (its records apart: ChunkScratch::head_local, head_rows)
+        const std::size_t head_end = Buffered ? settled_from_[c] : 0;
         double excess = -std::numeric_limits<double>::infinity();
         constexpr std::size_t none = std::numeric_limits<std::size_t>::max();
         std::size_t row = none;
@@ -1097,7 +1113,7 @@ private:
         auto flush = [&] {
             if (row == none) return;
             if (Buffered && waits[row] != 0) {
-                s.rows.push_back({static_cast<std::uint32_t>(row), row_f, row_t});
+                (row < head_end ? s.head_rows : s.rows).push_back({static_cast<std::uint32_t>(row), row_f, row_t});
             } else {
                 const double ri = v.radius[row];
                 const std::size_t q = at(row);
@@ -1115,7 +1131,7 @@ private:
             const double rj = v.radius[j];
             const Vec3 tj{rj * nxf.x, rj * nxf.y, rj * nxf.z};
             if (Buffered && (j >= e || waits[j] != 0)) {
-                (j < e ? s.local : s.remote).push_back({static_cast<std::uint32_t>(j), f, tj});
+                (j >= e ? s.remote : j < head_end ? s.head_local : s.local).push_back({static_cast<std::uint32_t>(j), f, tj});
             } else {
                 const std::size_t q = at(j);
                 fx[q] -= f.x; fy[q] -= f.y; fz[q] -= f.z;
@@ -1218,16 +1234,26 @@ private:
         for (std::size_t c2 = 0; c2 < c; ++c2)
             for (const SecondShare& r : scratch_[c2].remote)
                 if (r.j >= b && r.j < e) add(r);
+        // a grain's records are all in the head's vectors or all in the others: its additions
+        // keep their order (earlier chunks', its second shares, its row's)
         const bool whole = b == chunk_[c] && e == chunk_[c + 1];
-        for (const SecondShare& r : scratch_[c].local)
-            if (whole || (r.j >= b && r.j < e)) add(r);
+        const std::size_t head_end = settled_from_[c];
+        const bool head = b < head_end, rest = e > head_end;
+        const ChunkScratch& s = scratch_[c];
+        for (const std::vector<SecondShare>* records : {&s.head_local, &s.local})
+            if (records == &s.local ? rest : head)
+                for (const SecondShare& r : *records)
+                    if (whole || (r.j >= b && r.j < e)) add(r);
         const double* rad = p_.radius.data();
-        for (const RowShare& r : scratch_[c].rows) {
-            const std::size_t i = r.i;
-            if (!whole && (i < b || i >= e)) continue;
-            const std::size_t q = at(i);
-            fx[q] += r.force.x; fy[q] += r.force.y; fz[q] += r.force.z;
-            tx[q] -= rad[i] * r.n_cross_ft.x; ty[q] -= rad[i] * r.n_cross_ft.y; tz[q] -= rad[i] * r.n_cross_ft.z;
+        for (const std::vector<RowShare>* records : {&s.head_rows, &s.rows}) {
+            if (!(records == &s.rows ? rest : head)) continue;
+            for (const RowShare& r : *records) {
+                const std::size_t i = r.i;
+                if (!whole && (i < b || i >= e)) continue;
+                const std::size_t q = at(i);
+                fx[q] += r.force.x; fy[q] += r.force.y; fz[q] += r.force.z;
+                tx[q] -= rad[i] * r.n_cross_ft.x; ty[q] -= rad[i] * r.n_cross_ft.y; tz[q] -= rad[i] * r.n_cross_ft.z;
+            }
         }
     }
 
@@ -1794,12 +1820,15 @@ private:
                                               std::max(from, std::min(settled_to_[c], near_end(c))), chunk_[c + 1]);
                 }
             }
+            // read before the region: thread 0 sets the member when the region ends, while a
+            // thread that has no work left with it may not have started yet
+            const bool kicked_at_start = kicked_ahead_;
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
                 bool step_seeded = seeded, step_check = check, step_begin_next = begin_next;
                 bool step_ahead = false;  // this step's begin pass runs in its pair sweep
-                bool step_kicked = kicked_ahead_;  // the velocities carry this step's begin kick
+                bool step_kicked = kicked_at_start;  // the velocities carry this step's begin kick
                 double waited = 0.0;  // (profile) this thread's seconds at the barriers
                 const auto team = nt;  // clang 14 cannot capture a structured binding
                 const bool overlapped = nt == C;  // one chunk per thread: no barrier after the pairs
