@@ -978,16 +978,16 @@ private:
                 }
                 auto& s = scratch_[q];
                 // a buffer grown far beyond this (by doubling, or for other chunks) is released
-                auto fit = [&](auto& records, std::size_t r) {
-                    r += r / 4 + 64;
+                auto fit = [&](auto& records, std::size_t r, std::size_t spare = 64) {
+                    r += r / 4 + spare;
                     if (records.capacity() > 2 * r) std::remove_reference_t<decltype(records)>().swap(records);
                     records.reserve(r);
                 };
                 fit(s.local, local);
                 fit(s.rows, rows);
                 fit(s.remote, remote);
-                fit(s.head_local, head_local);
-                fit(s.head_rows, head_rows);
+                fit(s.head_local, head_local, 8);  // (a chunk's head is a few layers of grains)
+                fit(s.head_rows, head_rows, 8);
             }
         }
         // sized here (no allocation in the parallel passes); the values of this step's begin pass stay
