@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Build the threaded tests with clang's ThreadSanitizer in build/tsan and run them; exits
 # non-zero on any data race report (or a failed test).
-#   scripts/run_tsan.sh            # the threaded tests (about 4 minutes on two cores, and the build)
-#   scripts/run_tsan.sh --all      # also the 150 short two-thread runs (about 6 minutes more)
+#   scripts/run_tsan.sh            # the threaded tests (about 3 minutes on two cores, and the build)
+#   scripts/run_tsan.sh --quick    # without the 150 short two-thread runs (about 1.5 minutes less)
 # OpenMP comes from LLVM's libomp, with its Archer tool (libarcher.so, package libomp-14-dev)
 # telling TSan what OpenMP's barriers and joins order; without it libomp's own synchronisation
 # shows up as races. The library's barriers and progress flags are C++ atomics, which TSan
@@ -46,10 +46,10 @@ run() {  # run NAME ARGS...: the test executable under TSan, its log in build/ts
     exit 1
   fi
 }
-if [ "${1:-}" = "--all" ]; then
-  run test_simulator "[threads]"
-else
+if [ "${1:-}" = "--quick" ]; then
   run test_simulator "[threads]~$long"
+else
+  run test_simulator "[threads]"
 fi
 run test_threading
 run test_neighbours
