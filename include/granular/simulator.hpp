@@ -1240,21 +1240,24 @@ private:
         const std::size_t head_end = settled_from_[c];
         const bool head = b < head_end, rest = e > head_end;
         const ChunkScratch& s = scratch_[c];
-        for (const std::vector<SecondShare>* records : {&s.head_local, &s.local})
-            if (records == &s.local ? rest : head)
-                for (const SecondShare& r : *records)
-                    if (whole || (r.j >= b && r.j < e)) add(r);
+        auto add_seconds = [&](const std::vector<SecondShare>& records) {
+            for (const SecondShare& r : records)
+                if (whole || (r.j >= b && r.j < e)) add(r);
+        };
         const double* rad = p_.radius.data();
-        for (const std::vector<RowShare>* records : {&s.head_rows, &s.rows}) {
-            if (!(records == &s.rows ? rest : head)) continue;
-            for (const RowShare& r : *records) {
+        auto add_rows = [&](const std::vector<RowShare>& records) {
+            for (const RowShare& r : records) {
                 const std::size_t i = r.i;
                 if (!whole && (i < b || i >= e)) continue;
                 const std::size_t q = at(i);
                 fx[q] += r.force.x; fy[q] += r.force.y; fz[q] += r.force.z;
                 tx[q] -= rad[i] * r.n_cross_ft.x; ty[q] -= rad[i] * r.n_cross_ft.y; tz[q] -= rad[i] * r.n_cross_ft.z;
             }
-        }
+        };
+        if (head) add_seconds(s.head_local);
+        if (rest) add_seconds(s.local);
+        if (head) add_rows(s.head_rows);
+        if (rest) add_rows(s.rows);
     }
 
     /// What the overlapped post-pair work of one thread gathers (the walls and end kicks of its
