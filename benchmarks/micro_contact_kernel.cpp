@@ -1,6 +1,6 @@
 // Microbenchmarks of the per-contact kernel (LinearSpringDashpot::evaluate): sticking and
 // sliding branches, reported as contacts per second; and of the whole per-pair work of the
-// pair loop, scalar and in AVX-512 lanes (below).
+// pair loop, scalar, in AVX-512 lanes and in AVX2 lanes (below).
 #include <benchmark/benchmark.h>
 
 #include <array>
@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <granular/contact/contact_law.hpp>
+#include <granular/contact/linear_spring_dashpot_x4.hpp>
 #include <granular/contact/linear_spring_dashpot_x8.hpp>
 #include <granular/contact/pair_contact.hpp>
 #include <granular/domain.hpp>
@@ -120,19 +121,22 @@ void run_pairs_scalar(benchmark::State& state, double tangential_speed, double f
     }
     state.counters["contacts/s"] = benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
 }
-#if defined(__AVX512F__)
-void run_pairs_x8(benchmark::State& state, double tangential_speed, double friction) {
+#if defined(__AVX512F__) || defined(__AVX2__)
+/// The pair kernel in Law's lanes (PaperLawInLanes8 / PaperLawInLanes4), Law::width contacts at a time.
+template <class Law>
+void run_pairs_lanes(benchmark::State& state, double tangential_speed, double friction) {
+    constexpr std::size_t W = Law::width;
     const std::size_t n = 4096;
     const PairArrays a = make_pairs(n, tangential_speed, friction);
     const View v = view_of(a);
-    std::vector<ContactLanes8> lanes(n / 8);
-    for (auto& l : lanes) l = ContactLanes8{};
-    __m512d excess = _mm512_setzero_pd();
+    std::vector<typename Law::lanes_type> lanes(n / W);
+    for (auto& l : lanes) l = typename Law::lanes_type{};
+    typename Law::excess_type excess = Law::no_excess();
     double sum = 0.0;
     for (auto _ : state) {
-        for (std::size_t g = 0; g < n / 8; ++g) {
-            linear_spring_dashpot_x8<1u>(v, v.first + 8 * g, v.second + 8 * g, lanes[g], excess);
-            sum += lanes[g].force[0][0] + lanes[g].n_cross_ft[2][7];
+        for (std::size_t g = 0; g < n / W; ++g) {
+            Law::template evaluate<1u>(v, v.first + W * g, v.second + W * g, lanes[g], excess);
+            sum += lanes[g].force[0][0] + lanes[g].n_cross_ft[2][W - 1];
         }
         benchmark::DoNotOptimize(sum);
         benchmark::DoNotOptimize(excess);
@@ -148,8 +152,14 @@ static void BM_pair_contact_scalar_sliding(benchmark::State& s) { run_pairs_scal
 BENCHMARK(BM_pair_contact_scalar_sticking);
 BENCHMARK(BM_pair_contact_scalar_sliding);
 #if defined(__AVX512F__)
-static void BM_pair_contact_x8_sticking(benchmark::State& s) { run_pairs_x8(s, 1e-3, 1e6); }
-static void BM_pair_contact_x8_sliding(benchmark::State& s) { run_pairs_x8(s, 10.0, 0.1); }
+static void BM_pair_contact_x8_sticking(benchmark::State& s) { run_pairs_lanes<PaperLawInLanes8>(s, 1e-3, 1e6); }
+static void BM_pair_contact_x8_sliding(benchmark::State& s) { run_pairs_lanes<PaperLawInLanes8>(s, 10.0, 0.1); }
 BENCHMARK(BM_pair_contact_x8_sticking);
 BENCHMARK(BM_pair_contact_x8_sliding);
+#endif
+#if defined(__AVX2__)
+static void BM_pair_contact_x4_sticking(benchmark::State& s) { run_pairs_lanes<PaperLawInLanes4>(s, 1e-3, 1e6); }
+static void BM_pair_contact_x4_sliding(benchmark::State& s) { run_pairs_lanes<PaperLawInLanes4>(s, 10.0, 0.1); }
+BENCHMARK(BM_pair_contact_x4_sticking);
+BENCHMARK(BM_pair_contact_x4_sliding);
 #endif

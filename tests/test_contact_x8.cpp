@@ -4,8 +4,8 @@
 // for every contact of a flowing binary mixture, on sticking, sliding and new (zero-spring)
 // contacts and on mixed material pairs; and whole runs of the simulator with the lanes (the
 // chute's law) against the same law through the scalar path (a distinct type), bit for bit.
-// Built without AVX-512F (the portable CI build) both only warn; .ci/run also builds and runs
-// this file with -march=native, where the machine has AVX-512 the comparisons run.
+// Built without AVX-512F / AVX2 (the portable CI build) the comparisons only warn; .ci/run also
+// builds and runs this file with -march=native, where the machine's lanes are compared.
 #include <catch2/catch.hpp>
 
 #include <array>
@@ -17,11 +17,12 @@
 
 #include <granular/bench_state.hpp>
 #include <granular/chute.hpp>
+#include <granular/contact/linear_spring_dashpot_x4.hpp>
 #include <granular/contact/linear_spring_dashpot_x8.hpp>
 
 using namespace granular;
 
-#if defined(__AVX512F__)  // the helpers of the comparisons below (without AVX-512F they only warn)
+#if defined(__AVX512F__) || defined(__AVX2__)  // the helpers of the comparisons below (else they only warn)
 namespace {
 
 /// The paper's law through the generic scalar path of the simulator (not the lanes).
@@ -73,10 +74,13 @@ MaterialTable mixed_materials() {
 } // namespace
 #endif
 
-TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact", "[contact][x8]") {
-#if !defined(__AVX512F__)
-    WARN("built without AVX-512F: the eight-lane kernel is not compiled, nothing to compare");
-#else
+#if defined(__AVX512F__) || defined(__AVX2__)
+namespace {
+/// Every touching pair of a flowing mixture through the lanes of Law and through the scalar
+/// kernel, W at a time (a short last group repeats its last contact), with springs of three sizes.
+template <class Law>
+void compare_lanes_with_scalar() {
+    constexpr std::size_t W = Law::width;
     {
         const MaterialTable m = GENERATE(MaterialTable::paper(2), mixed_materials());
         auto sim = flowing_mixture(m, 50);
@@ -105,13 +109,13 @@ TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact
         const double scale = GENERATE(0.0, 1e-5, 1e-2);
         int sliding = 0;
         double excess_scalar = -std::numeric_limits<double>::infinity();
-        __m512d excess_lanes = _mm512_set1_pd(-std::numeric_limits<double>::infinity());
+        typename Law::excess_type excess_lanes = Law::no_excess();
         std::size_t differing = 0;
-        for (std::size_t c0 = 0; c0 < first.size(); c0 += 8) {
-            std::array<std::uint32_t, 8> fi{}, se{};
-            ContactLanes8 lanes;
-            std::array<Vec3, 8> spring{};
-            for (std::size_t l = 0; l < 8; ++l) {
+        for (std::size_t c0 = 0; c0 < first.size(); c0 += W) {
+            std::array<std::uint32_t, W> fi{}, se{};
+            typename Law::lanes_type lanes;
+            std::array<Vec3, W> spring{};
+            for (std::size_t l = 0; l < W; ++l) {
                 const std::size_t c = std::min(c0 + l, first.size() - 1);  // a short batch repeats its last
                 fi[l] = first[c];
                 se[l] = second[c];
@@ -120,8 +124,8 @@ TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact
                 lanes.spring[1][l] = spring[l].y;
                 lanes.spring[2][l] = spring[l].z;
             }
-            linear_spring_dashpot_x8<1u>(v, fi.data(), se.data(), lanes, excess_lanes);
-            for (std::size_t l = 0; l < 8 && c0 + l < first.size(); ++l) {
+            Law::template evaluate<1u>(v, fi.data(), se.data(), lanes, excess_lanes);
+            for (std::size_t l = 0; l < W && c0 + l < first.size(); ++l) {
                 Vec3 s = spring[l], f, t;
                 pair_contact<1u, LinearSpringDashpot>(v, fi[l], se[l], s, f, t, excess_scalar);
                 const Vec3 s8{lanes.spring[0][l], lanes.spring[1][l], lanes.spring[2][l]};
@@ -137,22 +141,36 @@ TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact
                 sliding += fn > 0.0 && std::abs(ft - mu * fn) <= 1e-9 * fn ? 1 : 0;
             }
         }
-        alignas(64) std::array<double, 8> lane{};
-        _mm512_store_pd(lane.data(), excess_lanes);
-        double excess = -std::numeric_limits<double>::infinity();
-        for (const double x : lane) excess = std::max(excess, x);
+        const double excess = Law::fold(excess_lanes, -std::numeric_limits<double>::infinity());
         CAPTURE(scale, first.size(), sliding);
         CHECK(differing == 0);
         CHECK(excess == excess_scalar);
         if (scale == 1e-2) CHECK(sliding > static_cast<int>(first.size()) / 2);  // the sliding branch is taken
         if (scale == 1e-5) CHECK(sliding < static_cast<int>(first.size()));      // and the sticking one
     }
+}
+} // namespace
+#endif
+
+TEST_CASE("the eight-lane paper law gives the scalar law's bits on every contact", "[contact][x8]") {
+#if !defined(__AVX512F__)
+    WARN("built without AVX-512F: the eight-lane kernel is not compiled, nothing to compare");
+#else
+    compare_lanes_with_scalar<PaperLawInLanes8>();
+#endif
+}
+
+TEST_CASE("the four-lane paper law gives the scalar law's bits on every contact", "[contact][x4]") {
+#if !defined(__AVX2__)
+    WARN("built without AVX2: the four-lane kernel is not compiled, nothing to compare");
+#else
+    compare_lanes_with_scalar<PaperLawInLanes4>();
 #endif
 }
 
 TEST_CASE("a run with the law in lanes equals the scalar path bit for bit", "[contact][x8][determinism]") {
-#if !defined(__AVX512F__)
-    WARN("built without AVX-512F: both runs would take the scalar path, nothing to compare");
+#if !defined(__AVX512F__) && !defined(__AVX2__)
+    WARN("built without AVX-512F and AVX2: both runs would take the scalar path, nothing to compare");
 #else
     const MaterialTable m = GENERATE(MaterialTable::paper(2), mixed_materials());
     const int threads = GENERATE(1, 2);

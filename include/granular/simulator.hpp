@@ -34,6 +34,7 @@
 
 #include "granular/boundary/concepts.hpp"
 #include "granular/contact/contact_law.hpp"
+#include "granular/contact/linear_spring_dashpot_x4.hpp"
 #include "granular/contact/linear_spring_dashpot_x8.hpp"
 #include "granular/contact/pair_contact.hpp"
 #include "granular/error.hpp"
@@ -698,9 +699,16 @@ private:
                 options_.max_overlap_fraction};
     }
 
-    /// The pair kernel runs eight contacts at a time in AVX-512 lanes: the paper's law on a
-    /// target with AVX-512F (the same bits as pair_contact; linear_spring_dashpot_x8.hpp).
+    /// The pair kernel runs several contacts at a time in vector lanes for the paper's law: eight
+    /// in AVX-512 lanes on a target with AVX-512F (linear_spring_dashpot_x8.hpp), else four in
+    /// AVX2 lanes on a target with AVX2 (linear_spring_dashpot_x4.hpp); the same bits as
+    /// pair_contact either way. Other targets and other laws take the scalar path.
 #if defined(__AVX512F__)
+    using LawInLanes = PaperLawInLanes8;
+#elif defined(__AVX2__)
+    using LawInLanes = PaperLawInLanes4;
+#endif
+#if defined(__AVX512F__) || defined(__AVX2__)
     static constexpr bool contacts_in_lanes = std::is_same_v<Contact, LinearSpringDashpot>;
 #else
     static constexpr bool contacts_in_lanes = false;
@@ -1142,27 +1150,28 @@ private:
         };
         // only pairs that touch now or held a spring need work (about 1 in 14 in the chute):
         // jump from one to the next, 8 flags at a time
-#if defined(__AVX512F__)
+#if defined(__AVX512F__) || defined(__AVX2__)
         if constexpr (contacts_in_lanes) {
-            // the paper's law eight contacts at a time (linear_spring_dashpot_x8.hpp), in
-            // batches of up to batch_size: springs in, kernel, then the forces in pair order
-            constexpr std::size_t batch_size = 64;
+            // the paper's law W contacts at a time (LawInLanes), in batches of up to
+            // batch_size: springs in, kernel, then the forces in pair order
+            constexpr std::size_t W = LawInLanes::width, batch_size = 64;
+            static_assert(batch_size % W == 0);
             alignas(64) std::array<std::uint32_t, batch_size> batch_i{}, batch_j{};
-            alignas(64) std::array<ContactLanes8, batch_size / 8> lanes;
-            __m512d lane_excess = _mm512_set1_pd(-std::numeric_limits<double>::infinity());
+            alignas(64) std::array<typename LawInLanes::lanes_type, batch_size / W> lanes;
+            typename LawInLanes::excess_type lane_excess = LawInLanes::no_excess();
             std::size_t in_batch = 0;
             auto run_batch = [&] {
-                for (std::size_t q = in_batch; q % 8 != 0; ++q) {  // fill the last group with its last contact
+                for (std::size_t q = in_batch; q % W != 0; ++q) {  // fill the last group with its last contact
                     batch_i[q] = batch_i[q - 1];
                     batch_j[q] = batch_j[q - 1];
-                    for (int a = 0; a < 3; ++a) lanes[q / 8].spring[a][q % 8] = lanes[(q - 1) / 8].spring[a][(q - 1) % 8];
+                    for (int a = 0; a < 3; ++a) lanes[q / W].spring[a][q % W] = lanes[(q - 1) / W].spring[a][(q - 1) % W];
                 }
-                for (std::size_t g = 0; g * 8 < in_batch; ++g)
-                    linear_spring_dashpot_x8<Periodic>(v, batch_i.data() + 8 * g, batch_j.data() + 8 * g, lanes[g],
-                                                       lane_excess);
+                for (std::size_t g = 0; g * W < in_batch; ++g)
+                    LawInLanes::template evaluate<Periodic>(v, batch_i.data() + W * g, batch_j.data() + W * g, lanes[g],
+                                                           lane_excess);
                 for (std::size_t q = 0; q < in_batch; ++q) {
-                    const ContactLanes8& l = lanes[q / 8];
-                    const std::size_t u = q % 8;
+                    const auto& l = lanes[q / W];
+                    const std::size_t u = q % W;
                     new_spring[written++] = Vec3{l.spring[0][u], l.spring[1][u], l.spring[2][u]};
                     add_contact(batch_i[q], batch_j[q], Vec3{l.force[0][u], l.force[1][u], l.force[2][u]},
                                 Vec3{l.n_cross_ft[0][u], l.n_cross_ft[1][u], l.n_cross_ft[2][u]});
@@ -1177,18 +1186,16 @@ private:
                 }
                 const Vec3 spring = had[k] ? old_spring[read++] : Vec3{};
                 had[k] = 1;
-                ContactLanes8& l = lanes[in_batch / 8];
-                l.spring[0][in_batch % 8] = spring.x;
-                l.spring[1][in_batch % 8] = spring.y;
-                l.spring[2][in_batch % 8] = spring.z;
+                auto& l = lanes[in_batch / W];
+                l.spring[0][in_batch % W] = spring.x;
+                l.spring[1][in_batch % W] = spring.y;
+                l.spring[2][in_batch % W] = spring.z;
                 batch_i[in_batch] = v.first[k];
                 batch_j[in_batch++] = v.second[k];
                 if (in_batch == batch_size) run_batch();
             }
             if (in_batch > 0) run_batch();
-            alignas(64) std::array<double, 8> lane_max{};
-            _mm512_store_pd(lane_max.data(), lane_excess);
-            for (const double x : lane_max) excess = std::max(excess, x);
+            excess = LawInLanes::fold(lane_excess, excess);
         } else
 #endif
         {

@@ -13,7 +13,9 @@
 // LinearSpringDashpot; tests/test_contact_x8.cpp checks it on every pair of a flowing state,
 // and a whole run against the scalar path.
 #include <cstddef>
+#include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <type_traits>
 
 #if defined(__AVX512F__)
@@ -191,6 +193,28 @@ template <unsigned Periodic>
     _mm512_store_pd(lanes.n_cross_ft[1], ty);
     _mm512_store_pd(lanes.n_cross_ft[2], tz);
 }
+/// The eight-lane kernel as the simulator's batch loop uses it (see PaperLawInLanes4).
+struct PaperLawInLanes8 {
+    static constexpr std::size_t width = 8;
+    using lanes_type = ContactLanes8;
+    using excess_type = __m512d;
+    [[gnu::always_inline]] static excess_type no_excess() noexcept {
+        return _mm512_set1_pd(-std::numeric_limits<double>::infinity());
+    }
+    template <unsigned Periodic>
+    [[gnu::always_inline]] static void evaluate(const PairView<LinearSpringDashpot::parameters>& v,
+                                                const std::uint32_t* first, const std::uint32_t* second,
+                                                lanes_type& lanes, excess_type& excess) noexcept {
+        linear_spring_dashpot_x8<Periodic>(v, first, second, lanes, excess);
+    }
+    /// The largest lane of `excess`, folded into `into` lane by lane (std::max order).
+    static double fold(excess_type excess, double into) noexcept {
+        alignas(64) double lane[8];
+        _mm512_store_pd(lane, excess);
+        for (const double x : lane) into = std::max(into, x);
+        return into;
+    }
+};
 #endif
 
 } // namespace granular
