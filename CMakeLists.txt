@@ -37,6 +37,12 @@ target_link_libraries(granular INTERFACE Eigen3::Eigen fmt::fmt)
 # depend on how the compiler inlined it (the serial and threaded pair loops, and builds with
 # and without -march=native on FMA hardware, then give bit-identical trajectories).
 target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-ffp-contract=off>)
+# No trapping math (clang's default; GCC's default is -ftrapping-math): floating-point
+# operations are assumed not to trap, which changes no result (rounding, NaN and signed zeros
+# are kept) but lets GCC if-convert the selects of the fused per-grain passes (wrap into the
+# period, minimum image) without AVX-512 masks. On an AVX2 machine (AMD Zen 3) those loops
+# were left scalar without it: the begin pass ran about 5x slower (docs/performance.md).
+target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU>:-fno-trapping-math>)
 # '#pragma omp simd' reductions in the per-particle checks vectorise even without OpenMP threads
 target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-fopenmp-simd>)
 if(OpenMP_CXX_FOUND)

@@ -44,6 +44,7 @@
 #include "granular/neighbour/concepts.hpp"
 #include "granular/neighbour/spatial_sort.hpp"
 #include "granular/particles.hpp"
+#include "granular/select.hpp"
 #include "granular/team_barrier.hpp"
 
 namespace granular {
@@ -492,7 +493,7 @@ private:
     }
     /// Particle columns from grain b on (column[0] is grain b's); with a ring, the force and
     /// torque columns are its from b's slot on (grains [b, ring->run_end(b, .)) only).
-    ParticleColumns columns_from(std::size_t b, ForceRing* ring) noexcept {
+    [[gnu::always_inline]] ParticleColumns columns_from(std::size_t b, ForceRing* ring) noexcept {
         ParticleColumns c = p_.columns();
         for (double** a : {&c.x, &c.y, &c.z, &c.vx, &c.vy, &c.vz, &c.wx, &c.wy, &c.wz, &c.fx, &c.fy, &c.fz, &c.tx, &c.ty, &c.tz})
             *a += b;
@@ -1521,7 +1522,7 @@ private:
                 finite += c.wx[i] + c.wy[i] + c.wz[i];
                 ke += c.mass[i] * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
             }
-            if constexpr (NextDrift) drift2 = std::max(drift2, integ.next_drift2(c, i, dt));
+            if constexpr (NextDrift) drift2 = max_of(drift2, integ.next_drift2(c, i, dt));
             if constexpr (Ring) integ.begin_kick_particle(c, i, dt);
         }
         if constexpr (Check) {
@@ -1614,10 +1615,10 @@ private:
             else integ.begin_drift_particle(c, i, dt);
             bound.wrap_particle(c, i);
             const double x = c.x[i], y = c.y[i], z = c.z[i];
-            if constexpr (Measured) max2 = std::max(max2, moved(s + i, x, y, z));
+            if constexpr (Measured) max2 = max_of(max2, moved(s + i, x, y, z));
             finite += x + y + z;
-            lox = std::min(lox, x); loy = std::min(loy, y); loz = std::min(loz, z);
-            hix = std::max(hix, x); hiy = std::max(hiy, y); hiz = std::max(hiz, z);
+            lox = min_of(lox, x); loy = min_of(loy, y); loz = min_of(loz, z);
+            hix = max_of(hix, x); hiy = max_of(hiy, y); hiz = max_of(hiz, z);
             // the next force evaluation starts from m g (forces_seeded_)
             seed.fx[i] = c.mass[i] * g.x; seed.fy[i] = c.mass[i] * g.y; seed.fz[i] = c.mass[i] * g.z;
             seed.tx[i] = 0.0; seed.ty[i] = 0.0; seed.tz[i] = 0.0;
@@ -2222,7 +2223,7 @@ private:
             double closest = s.closest[w];
             const double dir = wall.direction, pos = wall.position;
 #pragma omp simd reduction(min : closest)
-            for (std::size_t i = b; i < e; ++i) closest = std::min(closest, dir * (c[i] - pos));
+            for (std::size_t i = b; i < e; ++i) closest = min_of(closest, dir * (c[i] - pos));
             s.closest[w] = closest;
         }
     }

@@ -11,6 +11,7 @@
 #include <cstddef>
 
 #include "granular/particles.hpp"
+#include "granular/select.hpp"
 
 namespace granular {
 
@@ -71,7 +72,7 @@ inline double max_speed2(const ParticleData& p, std::size_t b, std::size_t e) no
     const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
     double max2 = 0.0;
 #pragma omp simd reduction(max : max2)
-    for (std::size_t i = b; i < e; ++i) max2 = std::max(max2, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
+    for (std::size_t i = b; i < e; ++i) max2 = max_of(max2, vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]);
     return max2;
 }
 // The arrays are distinct vectors; __restrict tells the compiler so, and the loops vectorise.
@@ -130,7 +131,7 @@ inline double kick_drift_arrays(double* __restrict vx, double* __restrict vy, do
             wz[i] += h * inv_inertia[i] * tz[i];
             const double nx = vx[i] + h * inv_mass[i] * fx[i], ny = vy[i] + h * inv_mass[i] * fy[i],
                          nz = vz[i] + h * inv_mass[i] * fz[i];
-            max2 = std::max(max2, nx * nx + ny * ny + nz * nz);
+            max2 = max_of(max2, nx * nx + ny * ny + nz * nz);
         }
     } else {
         for (std::size_t i = 0; i < n; ++i) {

@@ -21,6 +21,7 @@
 #include "granular/error.hpp"
 #include "granular/neighbour/pair_list.hpp"
 #include "granular/particles.hpp"
+#include "granular/select.hpp"
 
 namespace granular {
 
@@ -327,8 +328,8 @@ private:
                 double lo = c[0], hi = c[0];
 #pragma omp simd reduction(min : lo) reduction(max : hi)
                 for (std::size_t i = 0; i < n; ++i) {
-                    lo = std::min(lo, c[i]);
-                    hi = std::max(hi, c[i]);
+                    lo = min_of(lo, c[i]);
+                    hi = max_of(hi, c[i]);
                 }
                 origin_[a] = lo;
                 extent_[a] = std::max(hi - lo, cutoff);

@@ -21,6 +21,7 @@
 
 #include "granular/neighbour/cell_grid.hpp"
 #include "granular/neighbour/concepts.hpp"
+#include "granular/select.hpp"
 
 namespace granular {
 
@@ -185,7 +186,7 @@ public:
     /// another number of particles: then every displacement counts as infinite.)
     [[nodiscard]] bool has_reference(const ParticleData& p) const noexcept { return !stale_ && p.size() == x0_.size(); }
     /// The displacement measure of the rebuild test (valid while has_reference(p)).
-    [[nodiscard]] Displacements displacements(const Domain& d) const noexcept {
+    [[nodiscard, gnu::always_inline]] Displacements displacements(const Domain& d) const noexcept {
         // positions on periodic axes are wrapped into one period, so |x - x0| < L
         const auto L = d.periods();
         constexpr double inf = std::numeric_limits<double>::infinity();
@@ -204,7 +205,7 @@ public:
         double max2 = 0.0;
         const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
 #pragma omp simd reduction(max : max2)
-        for (std::size_t i = b; i < e; ++i) max2 = std::max(max2, moved(i, x[i], y[i], z[i]));
+        for (std::size_t i = b; i < e; ++i) max2 = max_of(max2, moved(i, x[i], y[i], z[i]));
         return max2;
     }
     /// Does a largest squared displacement `max2` (max_displacement2 over all particles) call
