@@ -19,6 +19,7 @@
 #include <granular/chute.hpp>
 #include <granular/contact/linear_spring_dashpot_x4.hpp>
 #include <granular/contact/linear_spring_dashpot_x8.hpp>
+#include <granular/select.hpp>
 
 using namespace granular;
 
@@ -188,4 +189,27 @@ TEST_CASE("a run with the law in lanes equals the scalar path bit for bit", "[co
     CHECK(lanes.particles().wz == scalar.particles().wz);
     CHECK(lanes.pairs().history() == scalar.pairs().history());
 #endif
+}
+
+TEST_CASE("max_of and min_of give std::max's and std::min's result on every pair of special values", "[lanes]") {
+    // the by-value selects the vectorised reductions use (select.hpp) against the standard
+    // library's, bit for bit: infinities, signed zeros, a subnormal, NaN of both signs
+    const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+    const std::array<double, 10> values{-inf, -1.5, -0.0, 0.0, 4.9e-324, 1e-310, 1.5, inf, nan, -nan};
+    auto bits = [](double x) {
+        std::uint64_t b = 0;
+        std::memcpy(&b, &x, sizeof b);
+        return b;
+    };
+    int pairs = 0;
+    for (const double a : values)
+        for (const double b : values) {
+            CAPTURE(a, b);
+            CHECK(bits(max_of(a, b)) == bits(std::max(a, b)));
+            CHECK(bits(min_of(a, b)) == bits(std::min(a, b)));
+            CHECK(bits(max_of(static_cast<float>(a), static_cast<float>(b))) ==
+                  bits(static_cast<double>(std::max(static_cast<float>(a), static_cast<float>(b)))));
+            ++pairs;
+        }
+    CHECK(pairs == 100);
 }
