@@ -41,7 +41,7 @@ target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>
 # operations are assumed not to trap, which changes no result (rounding, NaN and signed zeros
 # are kept) but lets GCC if-convert the selects of the fused per-grain passes (wrap into the
 # period, minimum image) without AVX-512 masks. On an AVX2 machine (AMD Zen 3) those loops
-# were left scalar without it: the begin pass ran about 5x slower (docs/performance.md).
+# were left scalar without it: the begin pass took 206 us per step instead of 88 (docs/performance.md).
 target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU>:-fno-trapping-math>)
 # '#pragma omp simd' reductions in the per-particle checks vectorise even without OpenMP threads
 target_compile_options(granular INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-fopenmp-simd>)
