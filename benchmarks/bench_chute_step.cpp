@@ -30,11 +30,12 @@ struct BenchOptions {
     double dt, skin, length_factor;
     int check_every;
     bool profile, report;
+    std::size_t begin_ahead_min, ring_min;
 };
 
 template <class Simulation>
 void run_benchmark(const BenchOptions& opt) {
-    const auto& [state, steps, threads, dt, skin, length_factor, check_every, profile, report] = opt;
+    const auto& [state, steps, threads, dt, skin, length_factor, check_every, profile, report, begin_ahead_min, ring_min] = opt;
     auto setup = granular::setup_from_state_file(state);
     if (length_factor > 1.0 && length_factor != std::round(length_factor))
         throw std::invalid_argument(fmt::format(
@@ -53,6 +54,8 @@ void run_benchmark(const BenchOptions& opt) {
                                       o.threads = threads;
                                       o.profile = profile;
                                       o.check_every = check_every;
+                                      o.begin_ahead_min_particles = begin_ahead_min;
+                                      o.ring_forces_min_particles = ring_min;
                                       return o;
                                   }(),
                                   granular::VerletList(skin));
@@ -120,6 +123,8 @@ int main(int argc, char** argv) {
     double dt = 2e-5, skin = granular::default_verlet_skin, length_factor = 1.0;
     bool profile = false, report = false;
     int check_every = granular::SimulationOptions{}.check_every;
+    std::size_t begin_ahead_min = granular::SimulationOptions{}.begin_ahead_min_particles;
+    std::size_t ring_min = granular::SimulationOptions{}.ring_forces_min_particles;
     std::string law = "paper";
     app.add_option("--state", state, "state file (header carries the contact parameters)")->check(CLI::ExistingFile);
     app.add_option("--steps", steps, "number of time steps")->check(CLI::PositiveNumber);
@@ -131,6 +136,12 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0.05, 1000.0));
     app.add_option("--check-every", check_every, "run-time checks every this many steps (0: never)")
         ->check(CLI::Range(0, 1000000000));
+    app.add_option("--begin-ahead-min", begin_ahead_min,
+                   "one thread: run the begin pass inside the force sweep from this many grains on "
+                   "(SimulationOptions::begin_ahead_min_particles)");
+    app.add_option("--ring-min", ring_min,
+                   "one thread: keep the forces in the ring from this many grains on "
+                   "(SimulationOptions::ring_forces_min_particles)");
     app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");
     app.add_option("--law", law,
                    "contact law: paper (normal force clipped at zero, spring turned into the tangent plane) or "
@@ -146,7 +157,7 @@ int main(int argc, char** argv) {
     if (threads != 1) fmt::print(stderr, "warning: built without OpenMP, running on 1 thread\n");
 #endif
     try {
-        const BenchOptions opt{state, steps, threads, dt, skin, length_factor, check_every, profile, report};
+        const BenchOptions opt{state, steps, threads, dt, skin, length_factor, check_every, profile, report, begin_ahead_min, ring_min};
         if (law == "paper") run_benchmark<granular::ChuteSimulation>(opt);
         else run_benchmark<granular::Simulator<granular::LammpsHookeHistory, granular::VerletList, granular::ChuteBoundary>>(opt);
     } catch (const std::exception& e) {
