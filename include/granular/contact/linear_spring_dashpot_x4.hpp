@@ -34,7 +34,6 @@ struct ContactLanes4 {
 };
 
 namespace detail_x4 {
-[[gnu::always_inline]] inline __m256d all_lanes() noexcept { return _mm256_castsi256_pd(_mm256_set1_epi64x(-1)); }
 /// a where the mask lane is clear, b where it is set (the mask: all ones or all zeros per lane).
 [[gnu::always_inline]] inline __m256d select(__m256d mask, __m256d a, __m256d b) noexcept {
     return _mm256_blendv_pd(a, b, mask);
@@ -49,13 +48,23 @@ template <bool Periodic>
     }
     return d;
 }
-// The gathers take an explicit zero source and a full mask (the unmasked intrinsics start from
-// an undefined register, which GCC 12 reports as maybe-uninitialized where they are inlined).
+// The "gathers" are four scalar loads put into one register, not the AVX2 gather
+// instructions: on the AMD Zen 3 VM of the tenth session (docs/performance.md) the kernel ran
+// 1.2-1.9x faster so (micro_contact_kernel, pair_contact_x4), and Intel's gathers are slow
+// under the Gather Data Sampling mitigation. The same values reach the lanes either way.
 [[gnu::always_inline]] inline __m256d gather(const double* a, __m128i index) noexcept {
-    return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), a, index, all_lanes(), 8);
+    const auto i0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(index));
+    const auto i1 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 1));
+    const auto i2 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 2));
+    const auto i3 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 3));
+    return _mm256_set_pd(a[i3], a[i2], a[i1], a[i0]);
 }
 [[gnu::always_inline]] inline __m128i gather_int(const int* a, __m128i index) noexcept {
-    return _mm_mask_i32gather_epi32(_mm_setzero_si128(), a, index, _mm_set1_epi32(-1), 4);
+    const auto i0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(index));
+    const auto i1 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 1));
+    const auto i2 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 2));
+    const auto i3 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 3));
+    return _mm_set_epi32(a[i3], a[i2], a[i1], a[i0]);
 }
 /// a.x b.x + a.y b.y + a.z b.z, left to right (vec3.hpp dot).
 [[gnu::always_inline]] inline __m256d dot(__m256d ax, __m256d ay, __m256d az, __m256d bx, __m256d by,
