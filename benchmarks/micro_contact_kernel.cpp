@@ -1,10 +1,12 @@
 // Microbenchmarks of the per-contact kernel (LinearSpringDashpot::evaluate): sticking and
 // sliding branches, reported as contacts per second; and of the whole per-pair work of the
-// pair loop, scalar, in AVX-512 lanes and in AVX2 lanes (below).
+// pair loop, scalar, in AVX-512 lanes and in AVX2 lanes (below); and of the touch test over
+// the neighbour list of the shared flowing state (touch_test.hpp), reported as pairs per second.
 #include <benchmark/benchmark.h>
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -12,6 +14,9 @@
 #include <granular/contact/linear_spring_dashpot_x4.hpp>
 #include <granular/contact/linear_spring_dashpot_x8.hpp>
 #include <granular/contact/pair_contact.hpp>
+#include <granular/contact/touch_test.hpp>
+#include <granular/bench_state.hpp>
+#include <granular/chute.hpp>
 #include <granular/domain.hpp>
 #include <granular/random.hpp>
 
@@ -162,4 +167,42 @@ static void BM_pair_contact_x4_sticking(benchmark::State& s) { run_pairs_lanes<P
 static void BM_pair_contact_x4_sliding(benchmark::State& s) { run_pairs_lanes<PaperLawInLanes4>(s, 10.0, 0.1); }
 BENCHMARK(BM_pair_contact_x4_sticking);
 BENCHMARK(BM_pair_contact_x4_sliding);
+#endif
+
+// The touch test over the neighbour list of the shared flowing state after 50 steps (19 000
+// pairs of 9 167 grains, about 7 % touching), in cache: scalar and in AVX2 lanes.
+namespace {
+template <bool Lanes>
+void run_touch_test(benchmark::State& state) {
+    auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+    SimulationOptions o;
+    o.threads = 1;
+    ChuteSimulation sim(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
+                        setup.materials, o, VerletList(default_verlet_skin));
+    sim.run(50);
+    const ParticleData& p = sim.particles();
+    const PairList& pairs = sim.pairs();
+    const auto L = sim.boundary().domain().periods();
+    const View v{pairs.first.data(), pairs.second.data(), p.x.data(), p.y.data(), p.z.data(), nullptr, nullptr,
+                 nullptr, nullptr, nullptr, nullptr, p.radius.data(), nullptr, nullptr, nullptr, 0,
+                 {L[0], L[1], L[2]}, {0.5 * L[0], 0.5 * L[1], 0.5 * L[2]}, 0.0, 0.0};
+    std::vector<std::uint8_t> touching(pairs.size());
+    for (auto _ : state) {
+#if defined(__AVX2__)
+        if constexpr (Lanes) mark_touching_x4<1u>(v, 0, pairs.size(), touching.data());
+        else
+#endif
+            mark_touching_scalar<1u>(v, 0, pairs.size(), touching.data());
+        benchmark::DoNotOptimize(touching.data());
+        benchmark::ClobberMemory();
+    }
+    state.counters["pairs/s"] =
+        benchmark::Counter(static_cast<double>(pairs.size()), benchmark::Counter::kIsIterationInvariantRate);
+}
+} // namespace
+static void BM_touch_test_scalar(benchmark::State& s) { run_touch_test<false>(s); }
+BENCHMARK(BM_touch_test_scalar);
+#if defined(__AVX2__)
+static void BM_touch_test_x4(benchmark::State& s) { run_touch_test<true>(s); }
+BENCHMARK(BM_touch_test_x4);
 #endif

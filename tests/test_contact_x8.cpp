@@ -19,6 +19,7 @@
 #include <granular/chute.hpp>
 #include <granular/contact/linear_spring_dashpot_x4.hpp>
 #include <granular/contact/linear_spring_dashpot_x8.hpp>
+#include <granular/contact/touch_test.hpp>
 #include <granular/select.hpp>
 
 using namespace granular;
@@ -166,6 +167,102 @@ TEST_CASE("the four-lane paper law gives the scalar law's bits on every contact"
     WARN("built without AVX2: the four-lane kernel is not compiled, nothing to compare");
 #else
     compare_lanes_with_scalar<PaperLawInLanes4>();
+#endif
+}
+
+TEST_CASE("the touch test in AVX2 lanes marks the scalar test's pairs", "[contact][x4][touch]") {
+#if !defined(__AVX2__)
+    WARN("built without AVX2: the touch test has no lanes, nothing to compare");
+#else
+    using P = LinearSpringDashpot::parameters;
+    SECTION("every listed pair of a flowing mixture, every start and end of the range") {
+        auto sim = flowing_mixture(MaterialTable::paper(2), 50);
+        const ParticleData& p = sim.particles();
+        const PairList& pairs = sim.pairs();
+        const auto L = sim.boundary().domain().periods();
+        const PairView<P> v{pairs.first.data(), pairs.second.data(), p.x.data(), p.y.data(), p.z.data(), nullptr,
+                            nullptr, nullptr, nullptr, nullptr, nullptr, p.radius.data(), nullptr, nullptr, nullptr,
+                            0, {L[0], L[1], L[2]}, {0.5 * L[0], 0.5 * L[1], 0.5 * L[2]}, 0.0, 0.0};
+        const std::size_t n = pairs.size();
+        REQUIRE(n > 1000);
+        // the reference: the test written out, the minimum image along the flow (x)
+        std::vector<std::uint8_t> expected(n);
+        std::size_t touching = 0, across = 0;
+        for (std::size_t k = 0; k < n; ++k) {
+            const std::size_t i = pairs.first[k], j = pairs.second[k];
+            double dx = p.x[i] - p.x[j];
+            if (dx > 0.5 * L[0]) dx -= L[0];
+            if (dx < -0.5 * L[0]) dx += L[0];
+            const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
+            expected[k] = dx * dx + dy * dy + dz * dz < rs * rs ? 1 : 0;
+            touching += expected[k];
+            across += std::abs(p.x[i] - p.x[j]) > 0.5 * L[0] && expected[k] ? 1 : 0;
+        }
+        REQUIRE(touching > 100);
+        REQUIRE(across > 0);  // touching pairs across the periodic seam are in the list
+        std::size_t differing = 0, ranges = 0;
+        for (std::size_t b = 0; b < 9; ++b)
+            for (std::size_t e = n - 9; e <= n; ++e) {
+                std::vector<std::uint8_t> lanes(n, 7), scalar(n, 7);  // 7: not written
+                mark_touching_x4<1u>(v, b, e, lanes.data());
+                mark_touching_scalar<1u>(v, b, e, scalar.data());
+                for (std::size_t k = 0; k < n; ++k) {
+                    const std::uint8_t want = k >= b && k < e ? expected[k] : 7;
+                    differing += lanes[k] != want ? 1 : 0;
+                    differing += scalar[k] != want ? 1 : 0;
+                }
+                ++ranges;
+            }
+        CHECK(ranges == 90);
+        CHECK(differing == 0);
+    }
+    SECTION("exact contact, the periodic seam on every axis, half a period, NaN") {
+        // grains in a 10 x 6 x 4 box periodic on all axes; every pair of them
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        const std::vector<double> x{0.0, 1.0, 0.1, 9.9, 5.0, 0.0, 2.0, 2.0, 3.0, 7.0, 7.0, 1.0};
+        const std::vector<double> y{0.0, 0.0, 3.0, 3.0, 0.0, 0.2, 5.9, 1.0, 1.0, 2.0, 2.0, 0.3};
+        const std::vector<double> z{0.0, 0.0, 1.0, 1.0, 0.0, 3.9, 0.1, 2.0, 2.0, 1.0, nan, 3.8};
+        const std::vector<double> r{0.5, 0.5, 0.15, 0.15, 0.5, 0.2, 0.2, 0.5, 0.5 + 0x1p-52, 0.3, 0.3, 0.25};
+        std::vector<std::uint32_t> first, second;
+        for (std::uint32_t i = 0; i < x.size(); ++i)
+            for (std::uint32_t j = i + 1; j < x.size(); ++j) {
+                first.push_back(i);
+                second.push_back(j);
+            }
+        const PairView<P> v{first.data(), second.data(), x.data(), y.data(), z.data(), nullptr, nullptr, nullptr,
+                            nullptr, nullptr, nullptr, r.data(), nullptr, nullptr, nullptr, 0,
+                            {10.0, 6.0, 4.0}, {5.0, 3.0, 2.0}, 0.0, 0.0};
+        const std::size_t n = first.size();
+        std::vector<std::uint8_t> lanes(n), scalar(n);
+        mark_touching_x4<7u>(v, 0, n, lanes.data());
+        mark_touching_scalar<7u>(v, 0, n, scalar.data());
+        CHECK(lanes == scalar);
+        auto flag = [&](std::uint32_t i, std::uint32_t j) {
+            for (std::size_t k = 0; k < n; ++k)
+                if (first[k] == i && second[k] == j) return static_cast<int>(lanes[k]);
+            return -1;
+        };
+        CHECK(flag(0, 1) == 0);   // |dx| = r_i + r_j exactly: not touching
+        CHECK(flag(7, 8) == 1);   // |dx| = 1, r_i + r_j one ulp above 1: touching
+        CHECK(flag(2, 3) == 1);   // 0.2 apart across the seam in x
+        CHECK(flag(0, 4) == 0);   // dx = 5 = half the period: not wrapped, far apart
+        CHECK(flag(0, 5) == 1);   // across the seam in z (and 0.2 in y)
+        CHECK(flag(0, 6) == 0);   // across the seam in y, but 2 apart in x
+        CHECK(flag(9, 10) == 0);  // a NaN coordinate: not touching
+        CHECK(flag(1, 11) == 1);  // across the seam in z, 0.3 apart in y
+        // the same pairs, not periodic: the seam pairs no longer touch
+        std::vector<std::uint8_t> open_lanes(n), open_scalar(n);
+        mark_touching_x4<0u>(v, 0, n, open_lanes.data());
+        mark_touching_scalar<0u>(v, 0, n, open_scalar.data());
+        CHECK(open_lanes == open_scalar);
+        CHECK(open_lanes[0] == 0);
+        std::size_t open_touching = 0, periodic_touching = 0;
+        for (std::size_t k = 0; k < n; ++k) {
+            open_touching += open_lanes[k];
+            periodic_touching += lanes[k];
+        }
+        CHECK(open_touching + 3 == periodic_touching);
+    }
 #endif
 }
 

@@ -37,6 +37,7 @@
 #include "granular/contact/linear_spring_dashpot_x4.hpp"
 #include "granular/contact/linear_spring_dashpot_x8.hpp"
 #include "granular/contact/pair_contact.hpp"
+#include "granular/contact/touch_test.hpp"
 #include "granular/error.hpp"
 #include "granular/integrator/integrators.hpp"
 #include "granular/load_balance.hpp"
@@ -715,23 +716,13 @@ private:
     static constexpr bool contacts_in_lanes = false;
 #endif
 
-    /// Pass 1 of the pair loop, branch-free: touching[k] = 1 when pair k overlaps (an explicit
-    /// '#pragma omp simd' with gathers was measured 5 % slower on the AMD EPYC dev machine). Most pairs of a Verlet list are not in contact (96 % in the bench state), so
-    /// this cheap test over all pairs plus the full kernel over the touching ones is faster
-    /// than the kernel's early exit in one loop.
+    /// Pass 1 of the pair loop: touching[k] = 1 when pair k overlaps (touch_test.hpp; in AVX2
+    /// lanes where the target has them). Most pairs of a Verlet list are not in contact (96 %
+    /// in the bench state), so this cheap test over all pairs plus the full kernel over the
+    /// touching ones is faster than the kernel's early exit in one loop.
     template <unsigned Periodic>
     void mark_touching(const PairView& v, std::size_t begin, std::size_t end) noexcept {
-        std::uint8_t* __restrict touching = touching_.data();
-        const double *x = v.x, *y = v.y, *z = v.z, *rad = v.radius;
-        const auto *first = v.first, *second = v.second;
-        for (std::size_t k = begin; k < end; ++k) {
-            const std::size_t i = first[k], j = second[k];
-            const double dx = wrapped_difference<(Periodic & 1u) != 0>(x[i] - x[j], v.period[0], v.half_period[0]);
-            const double dy = wrapped_difference<(Periodic & 2u) != 0>(y[i] - y[j], v.period[1], v.half_period[1]);
-            const double dz = wrapped_difference<(Periodic & 4u) != 0>(z[i] - z[j], v.period[2], v.half_period[2]);
-            const double rsum = rad[i] + rad[j];
-            touching[k] = static_cast<std::uint8_t>(dx * dx + dy * dy + dz * dz < rsum * rsum);
-        }
+        granular::mark_touching<Periodic>(v, begin, end, touching_.data());
     }
     /// The first k in [k, end) with a[k] or b[k] non-zero (end if none): 8 flags per test.
     static std::size_t next_flagged(const std::uint8_t* a, const std::uint8_t* b, std::size_t k,
