@@ -29,7 +29,7 @@ template <bool Periodic>
 }
 // The "gathers" are four scalar loads put into one register, not the AVX2 gather
 // instructions: on the AMD Zen 3 VM of the tenth session (docs/performance.md) the kernel ran
-// 1.2-1.9x faster so (micro_contact_kernel, pair_contact_x4), and Intel's gathers are slow
+// 1.1-1.9x faster so (micro_contact_kernel, pair_contact_x4), and Intel's gathers are slow
 // under the Gather Data Sampling mitigation. The same values reach the lanes either way.
 [[gnu::always_inline]] inline __m256d gather(const double* a, __m128i index) noexcept {
     const auto i0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(index));

@@ -37,9 +37,11 @@ void mark_touching_scalar(const PairView<Parameters>& v, std::size_t begin, std:
 #if defined(__AVX2__)
 /// The touch test for pairs [begin, end) in AVX2 lanes, eight pairs a turn as two groups of four
 /// (the rest one at a time): the scalar test's operations in its order, so the same flags. Each
-/// lane is filled by four scalar loads (detail_x4::gather). On the Zen 3 VM of the tenth session
-/// 1.5x the scalar loop over the shared state's list in cache; a '#pragma omp simd' loop with
-/// AVX2 gather instructions was slower than the scalar one there (docs/performance.md).
+/// lane is filled by four scalar loads (detail_x4::gather). On the Zen 3 VM of the tenth
+/// session: 1.5-1.8x the scalar loop over the shared state's list in cache
+/// (micro_contact_kernel); a '#pragma omp simd' loop with AVX2 gather instructions was slower
+/// than the scalar one there (docs/performance.md). Not measured on AVX-512 machines, which
+/// take it too.
 template <unsigned Periodic, class Parameters>
 void mark_touching_x4(const PairView<Parameters>& v, std::size_t begin, std::size_t end,
                       std::uint8_t* __restrict touching) noexcept {
