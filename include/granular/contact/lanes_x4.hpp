@@ -3,6 +3,7 @@
 // (linear_spring_dashpot_x4.hpp, touch_test.hpp) build from, each the scalar code's IEEE
 // operation or selection with its NaN and signed-zero behaviour, so that a lane gives the
 // scalar result's bits.
+#include <array>
 #include <cstdint>
 
 #if defined(__AVX2__)
@@ -31,23 +32,22 @@ template <bool Periodic>
 // instructions: on the AMD Zen 3 VM of the tenth session (docs/performance.md) the kernel ran
 // 1.1-1.9x faster so (micro_contact_kernel, pair_contact_x4), and Intel's gathers are slow
 // under the Gather Data Sampling mitigation. The same values reach the lanes either way.
-[[gnu::always_inline]] inline __m256d gather(const double* a, __m128i index) noexcept {
-    const auto i0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(index));
-    const auto i1 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 1));
-    const auto i2 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 2));
-    const auto i3 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 3));
-    return _mm256_set_pd(a[i3], a[i2], a[i1], a[i0]);
+/// The four 32-bit indices of a register, lane 0 first.
+[[gnu::always_inline]] inline std::array<std::uint32_t, 4> indices_of(__m128i index) noexcept {
+    return {static_cast<std::uint32_t>(_mm_cvtsi128_si32(index)), static_cast<std::uint32_t>(_mm_extract_epi32(index, 1)),
+            static_cast<std::uint32_t>(_mm_extract_epi32(index, 2)), static_cast<std::uint32_t>(_mm_extract_epi32(index, 3))};
 }
 /// a[index[0..3]] (the indices in memory).
 [[gnu::always_inline]] inline __m256d gather(const double* a, const std::uint32_t* index) noexcept {
     return _mm256_set_pd(a[index[3]], a[index[2]], a[index[1]], a[index[0]]);
 }
+/// a[index lanes 0..3].
+[[gnu::always_inline]] inline __m256d gather(const double* a, __m128i index) noexcept {
+    return gather(a, indices_of(index).data());
+}
 [[gnu::always_inline]] inline __m128i gather_int(const int* a, __m128i index) noexcept {
-    const auto i0 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(index));
-    const auto i1 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 1));
-    const auto i2 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 2));
-    const auto i3 = static_cast<std::uint32_t>(_mm_extract_epi32(index, 3));
-    return _mm_set_epi32(a[i3], a[i2], a[i1], a[i0]);
+    const auto q = indices_of(index);
+    return _mm_set_epi32(a[q[3]], a[q[2]], a[q[1]], a[q[0]]);
 }
 /// a.x b.x + a.y b.y + a.z b.z, left to right (vec3.hpp dot).
 [[gnu::always_inline]] inline __m256d dot(__m256d ax, __m256d ay, __m256d az, __m256d bx, __m256d by,
