@@ -138,10 +138,12 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(0, 1000000000));
     app.add_option("--begin-ahead-min", begin_ahead_min,
                    "one thread: run the begin pass inside the force sweep from this many grains on "
-                   "(SimulationOptions::begin_ahead_min_particles)");
+                   "(SimulationOptions::begin_ahead_min_particles)")
+        ->check(CLI::Range(std::size_t{0}, std::size_t{1000000000000}));
     app.add_option("--ring-min", ring_min,
                    "one thread: keep the forces in the ring from this many grains on "
-                   "(SimulationOptions::ring_forces_min_particles)");
+                   "(SimulationOptions::ring_forces_min_particles)")
+        ->check(CLI::Range(std::size_t{0}, std::size_t{1000000000000}));
     app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");
     app.add_option("--law", law,
                    "contact law: paper (normal force clipped at zero, spring turned into the tangent plane) or "
