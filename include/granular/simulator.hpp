@@ -716,10 +716,8 @@ private:
     static constexpr bool contacts_in_lanes = false;
 #endif
 
-    /// Pass 1 of the pair loop: touching[k] = 1 when pair k overlaps (touch_test.hpp; in AVX2
-    /// lanes where the target has them). Most pairs of a Verlet list are not in contact (96 %
-    /// in the bench state), so this cheap test over all pairs plus the full kernel over the
-    /// touching ones is faster than the kernel's early exit in one loop.
+    /// Pass 1 of the pair loop: touching[k] = 1 when pair k overlaps (touch_test.hpp, which says
+    /// why a separate pass; in AVX2 lanes where the target has them).
     template <unsigned Periodic>
     void mark_touching(const PairView& v, std::size_t begin, std::size_t end) noexcept {
         granular::mark_touching<Periodic>(v, begin, end, touching_.data());

@@ -1,7 +1,7 @@
 #pragma once
 // The touch test of the pair loop: which pairs of the neighbour list overlap now. Most listed
-// pairs do not (96 % in the shared flowing state), so the simulator runs this cheap test over
-// all of them and the contact law over the touching ones only.
+// pairs do not (93 % in the shared flowing state: 1 315 of 19 093 touch), so the simulator
+// runs this cheap test over all of them and the contact law over the touching ones only.
 //
 // touching[k] = 1 when |x_i - x_j|^2 < (r_i + r_j)^2 for pair k = (first[k], second[k]), the
 // difference taken as the minimum image on the periodic axes (bit a of Periodic: axis a;
