@@ -31,11 +31,13 @@ struct BenchOptions {
     int check_every;
     bool profile, report;
     std::size_t begin_ahead_min, ring_min;
+    double near_gap;
 };
 
 template <class Simulation>
 void run_benchmark(const BenchOptions& opt) {
-    const auto& [state, steps, threads, dt, skin, length_factor, check_every, profile, report, begin_ahead_min, ring_min] = opt;
+    const auto& [state, steps, threads, dt, skin, length_factor, check_every, profile, report, begin_ahead_min, ring_min,
+                  near_gap] = opt;
     auto setup = granular::setup_from_state_file(state);
     if (length_factor > 1.0 && length_factor != std::round(length_factor))
         throw std::invalid_argument(fmt::format(
@@ -56,6 +58,7 @@ void run_benchmark(const BenchOptions& opt) {
                                       o.check_every = check_every;
                                       o.begin_ahead_min_particles = begin_ahead_min;
                                       o.ring_forces_min_particles = ring_min;
+                                      o.near_pair_gap = near_gap;
                                       return o;
                                   }(),
                                   granular::VerletList(skin));
@@ -84,8 +87,8 @@ void run_benchmark(const BenchOptions& opt) {
         const granular::StepProfile& q = sim.profile();
         const double per = 1e6 / static_cast<double>(q.steps);
         fmt::print("profile (us per step, thread 0; {} rebuilds; {} steps began ahead in their force sweep, {} kept "
-                   "their forces in the ring):\n",
-                   q.rebuilds, q.begun_ahead, q.ring_steps);
+                   "their forces in the ring; near list: {} builds, {} steps on it):\n",
+                   q.rebuilds, q.begun_ahead, q.ring_steps, q.near_builds, q.near_steps);
         const std::pair<const char*, double> rows[] = {
             {"begin pass (kick, drift, wrap, rebuild test)", q.begin_pass},
             {"spatial sort", q.sort},
@@ -125,6 +128,7 @@ int main(int argc, char** argv) {
     int check_every = granular::SimulationOptions{}.check_every;
     std::size_t begin_ahead_min = granular::SimulationOptions{}.begin_ahead_min_particles;
     std::size_t ring_min = granular::SimulationOptions{}.ring_forces_min_particles;
+    double near_gap = granular::SimulationOptions{}.near_pair_gap;
     std::string law = "paper";
     app.add_option("--state", state, "state file (header carries the contact parameters)")->check(CLI::ExistingFile);
     app.add_option("--steps", steps, "number of time steps")->check(CLI::PositiveNumber);
@@ -144,6 +148,10 @@ int main(int argc, char** argv) {
                    "one thread: keep the forces in the ring from this many grains on "
                    "(SimulationOptions::ring_forces_min_particles)")
         ->check(CLI::Range(std::size_t{0}, std::size_t{1000000000000}));
+    app.add_option("--near-gap", near_gap,
+                   "one thread: the near list's gap [D] (SimulationOptions::near_pair_gap; 0: touch test over the "
+                   "whole Verlet list every step)")
+        ->check(CLI::Range(0.0, 1.0));
     app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");
     app.add_option("--law", law,
                    "contact law: paper (normal force clipped at zero, spring turned into the tangent plane) or "
@@ -159,7 +167,8 @@ int main(int argc, char** argv) {
     if (threads != 1) fmt::print(stderr, "warning: built without OpenMP, running on 1 thread\n");
 #endif
     try {
-        const BenchOptions opt{state, steps, threads, dt, skin, length_factor, check_every, profile, report, begin_ahead_min, ring_min};
+        const BenchOptions opt{state, steps, threads, dt, skin, length_factor, check_every, profile, report, begin_ahead_min, ring_min,
+                                 near_gap};
         if (law == "paper") run_benchmark<granular::ChuteSimulation>(opt);
         else run_benchmark<granular::Simulator<granular::LammpsHookeHistory, granular::VerletList, granular::ChuteBoundary>>(opt);
     } catch (const std::exception& e) {

@@ -7,6 +7,7 @@
 // Built without AVX-512F / AVX2 (the portable CI build) the comparisons only warn; .ci/run also
 // builds and runs this file with -march=native, where the machine's lanes are compared.
 #include <catch2/catch.hpp>
+#include <algorithm>
 
 #include <array>
 #include <cmath>
@@ -264,6 +265,65 @@ TEST_CASE("the touch test in AVX2 lanes marks the scalar test's pairs", "[contac
         CHECK(open_touching + 3 == periodic_touching);
     }
 #endif
+}
+
+TEST_CASE("the near list's build and the touch test over listed pairs mark the written-out test's pairs",
+          "[contact][touch][near]") {
+    using P = LinearSpringDashpot::parameters;
+    auto sim = flowing_mixture(MaterialTable::paper(2), 50);
+    const ParticleData& p = sim.particles();
+    const PairList& pairs = sim.pairs();
+    const auto L = sim.boundary().domain().periods();
+    const PairView<P> v{pairs.first.data(), pairs.second.data(), p.x.data(), p.y.data(), p.z.data(), nullptr,
+                        nullptr, nullptr, nullptr, nullptr, nullptr, p.radius.data(), nullptr, nullptr, nullptr,
+                        0, {L[0], L[1], L[2]}, {0.5 * L[0], 0.5 * L[1], 0.5 * L[2]}, 0.0, 0.0};
+    const std::size_t n = pairs.size();
+    REQUIRE(n > 1000);
+    // the reference: touching, and closer than `gap` from surface to surface (minimum image along x)
+    const double gap = 0.003;
+    std::vector<std::uint8_t> expected(n);
+    std::vector<std::uint32_t> expected_near;
+    for (std::size_t k = 0; k < n; ++k) {
+        const std::size_t i = pairs.first[k], j = pairs.second[k];
+        double dx = p.x[i] - p.x[j];
+        if (dx > 0.5 * L[0]) dx -= L[0];
+        if (dx < -0.5 * L[0]) dx += L[0];
+        const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
+        const double d2 = dx * dx + dy * dy + dz * dz;
+        expected[k] = d2 < rs * rs ? 1 : 0;
+        if (d2 < (rs + gap) * (rs + gap)) expected_near.push_back(static_cast<std::uint32_t>(k));
+    }
+    const auto touching_count = static_cast<std::size_t>(std::count(expected.begin(), expected.end(), 1));
+    REQUIRE(touching_count > 100);
+    REQUIRE(expected_near.size() > touching_count);  // near but not touching pairs too
+    REQUIRE(expected_near.size() < n);               // and pairs left out
+    SECTION("the build: flags of the whole range, near pairs in order") {
+        for (const std::size_t b : {std::size_t{0}, std::size_t{5}}) {
+            std::vector<std::uint8_t> flags(n, 7);
+            std::vector<std::uint32_t> near(n, 0);
+            const std::size_t count = mark_touching_and_near<1u>(v, b, n, gap, flags.data(), near.data());
+            near.resize(count);
+            std::vector<std::uint32_t> want;
+            for (const auto k : expected_near)
+                if (k >= b) want.push_back(k);
+            CHECK(near == want);
+            std::size_t differing = 0;
+            for (std::size_t k = 0; k < n; ++k) differing += flags[k] != (k >= b ? expected[k] : 7) ? 1 : 0;
+            CHECK(differing == 0);
+        }
+    }
+    SECTION("listed pairs only: their flags, the others untouched, every remainder of four") {
+        for (std::size_t cut = 0; cut < 8; ++cut) {
+            const std::vector<std::uint32_t> listed(expected_near.begin(), expected_near.end() - static_cast<std::ptrdiff_t>(cut));
+            std::vector<std::uint8_t> want(n, 7);
+            for (const auto k : listed) want[k] = expected[k];
+            std::vector<std::uint8_t> scalar(n, 7), chosen(n, 7);
+            mark_touching_listed<1u>(v, listed.data(), listed.size(), scalar.data());
+            mark_touching_listed_pairs<1u>(v, listed.data(), listed.size(), chosen.data());  // lanes where AVX2
+            CHECK(scalar == want);
+            CHECK(chosen == want);
+        }
+    }
 }
 
 TEST_CASE("a run with the law in lanes equals the scalar path bit for bit", "[contact][x8][determinism]") {

@@ -342,6 +342,98 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
     }
 }
 
+TEST_CASE("the near list gives the full touch test's trajectory", "[determinism][near]") {
+    // The shared flowing state on one thread, with the near list (the default gap) and without
+    // (gap 0): the same bits, checks every step and never (then the next begin pass runs in the
+    // end pass). On two threads the near list is off.
+    const auto run = [](double gap, int check_every, int threads = 1) {
+        auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+        SimulationOptions o;
+        o.time_step = 2e-5;
+        o.threads = threads;
+        o.check_every = check_every;
+        o.near_pair_gap = gap;
+        o.profile = true;
+        ChuteSimulation sim(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
+                            setup.materials, o, VerletList());
+        sim.run(300);
+        return sim;
+    };
+    for (const int check_every : {1, 0}) {
+        INFO("checks every " << check_every << " steps");
+        const auto full = run(0.0, check_every);
+        const auto near = run(SimulationOptions{}.near_pair_gap, check_every);
+        CHECK(full.profile().near_builds == 0);
+        CHECK(full.profile().near_steps == 0);
+        REQUIRE(near.neighbours().rebuild_count() >= 2);
+        CHECK(near.profile().near_builds > near.neighbours().rebuild_count());  // built again between rebuilds
+        CHECK(near.profile().near_steps > 200);
+        CHECK(near.profile().near_steps + near.profile().near_builds == 301);  // and the construction's evaluation
+        CHECK(near.contact_count() > 1000);
+        CHECK(near.neighbours().rebuild_count() == full.neighbours().rebuild_count());
+        CHECK((near.particles().x == full.particles().x));
+        CHECK((near.particles().z == full.particles().z));
+        CHECK((near.particles().vx == full.particles().vx));
+        CHECK((near.particles().wy == full.particles().wy));
+        CHECK((near.particles().fz == full.particles().fz));
+        CHECK((near.pairs().history() == full.pairs().history()));
+        CHECK((near.wall_history() == full.wall_history()));
+    }
+    const auto threaded = run(SimulationOptions{}.near_pair_gap, 1, 2);
+    CHECK(threaded.profile().near_steps == 0);
+}
+
+TEST_CASE("the near list sees fast grains close its gap, across the periodic seam too", "[near]") {
+    // Two pairs in a periodic box, without gravity: one closing at 25 sqrt(gD), one across the
+    // x seam at 13, each starting 0.0035 D apart, beyond the near gap of 0.003 (left out of the
+    // first near list), and a third grain drifting off at 10. The relative travel must
+    // rebuild the near list in time: the contacts start at the same steps as with the full
+    // test, and the runs stay the same bit for bit.
+    const auto make = [](double gap) {
+        ParticleData p;
+        const double r = 0.5, m = sphere_mass(r, 6.0 / std::numbers::pi), start = 1.0 + 0.0035;
+        p.add(1, r, m, {5.0, 5.0, 5.0}, {0.0, 0.0, 0.0});
+        p.add(2, r, m, {5.0 + start, 5.0, 5.0}, {-25.0, 0.0, 0.0});
+        p.add(3, r, m, {0.4, 2.0, 2.0}, {-6.5, 0.0, 0.0});
+        p.add(4, r, m, {0.4 - start + 9.8, 2.0, 2.0}, {6.5, 0.0, 0.0});
+        p.add(5, r, m, {5.0, 8.0, 8.0}, {0.0, 10.0, 0.0});
+        SimulationOptions o{2e-5};
+        o.near_pair_gap = gap;
+        o.profile = true;
+        MaterialPair elastic{2e5, 1.0, 1.0, 0.0, -1.0};
+        return Simulator<FrictionlessSpringDashpot, VerletList, PeriodicBox>(
+            p, PeriodicBox({9.8, 9.8, 9.8}), MaterialTable(1, elastic, elastic), o, VerletList(0.15));
+    };
+    auto near = make(0.003), full = make(0.0);
+    std::vector<std::size_t> near_contacts, full_contacts;
+    for (int s = 0; s < 40; ++s) {
+        near.step();
+        full.step();
+        near_contacts.push_back(near.contact_count());
+        full_contacts.push_back(full.contact_count());
+    }
+    CHECK(near_contacts == full_contacts);
+    // the first pair touches after 7 steps (5e-4 D each), the seam pair after 14 (2.6e-4 D each)
+    CHECK(full_contacts[5] == 0);
+    CHECK(std::count(full_contacts.begin(), full_contacts.end(), 0) < 10);
+    CHECK(*std::max_element(full_contacts.begin(), full_contacts.end()) == 2);
+    CHECK(near.neighbours().rebuild_count() == full.neighbours().rebuild_count());
+    CHECK(near.profile().near_builds >= 3);  // the first build, and again as the gaps close
+    CHECK(near.profile().near_steps > 20);
+    CHECK(near.particles().x == full.particles().x);
+    CHECK(near.particles().vx == full.particles().vx);
+}
+
+TEST_CASE("the near list's gap is validated", "[near][validation]") {
+    const ChuteParameters c = testing::settling_bed(4, 4, 1);
+    SimulationOptions o{testing::settling_dt};
+    for (const double bad : {-1e-3, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN()}) {
+        o.near_pair_gap = bad;
+        CHECK_THROWS_WITH(make_chute_simulation(c, testing::settling_materials(), o),
+                          Catch::Contains("near_pair_gap") && Catch::Contains("allowed range"));
+    }
+}
+
 TEST_CASE("trajectory does not depend on the Verlet skin", "[determinism][neighbours]") {
     // the default skin was chosen for speed alone: the contact set, and the order in which
     // each particle's contributions are added, must not depend on it

@@ -97,6 +97,16 @@ struct SimulationOptions {
     /// and the message are those of single steps). Measured on the Intel VM
     /// (docs/performance.md).
     std::size_t ring_forces_min_particles = 16384;
+    /// Near list [D] (one thread; 0: off): the touch test runs over the Verlet list's pairs
+    /// closer than this from surface to surface at the near list's build only, until the
+    /// grains may have closed that gap. Each begin pass measures the range of the grains'
+    /// displacements per axis; the gap of any pair changes in a step by at most the length of
+    /// that range (the distance is invariant under a common shift, and 1-Lipschitz in each
+    /// grain's displacement), so a pair left out cannot touch before these lengths add up to
+    /// the gap; then, and at every rebuild of the Verlet list, the near list is built again.
+    /// The same flags as the full test, so the same trajectory. Like the Verlet list, it
+    /// needs neighbours().invalidate() after particles are moved by hand.
+    double near_pair_gap = 0.003;
 };
 
 /// Wall-clock seconds per phase of the step, summed over `steps` steps. With threads, the
@@ -125,6 +135,8 @@ struct StepProfile {
     std::size_t steps = 0, rebuilds = 0;
     std::size_t begun_ahead = 0;  ///< steps whose begin pass ran ahead inside their force sweep
     std::size_t ring_steps = 0;   ///< one thread: steps whose forces lived only in the ring
+    std::size_t near_builds = 0;  ///< builds of the near list (SimulationOptions::near_pair_gap)
+    std::size_t near_steps = 0;   ///< steps whose touch test ran over the near list only
     /// threads: steps whose post-pair phase followed the pair phase without a barrier (each
     /// thread one chunk; the thread before finished each chunk's waiting grains)
     std::size_t post_without_barrier = 0;
@@ -154,6 +166,8 @@ public:
                       std::numeric_limits<double>::infinity(), bound::open);
         require_range("max_overlap_fraction", options_.max_overlap_fraction, 0.0, bound::open, 1.0, bound::closed);
         require_range("kinetic_energy_growth", options_.kinetic_energy_growth, 1.0, bound::open,
+                      std::numeric_limits<double>::infinity(), bound::open);
+        require_range("near_pair_gap", options_.near_pair_gap, 0.0, bound::closed,
                       std::numeric_limits<double>::infinity(), bound::open);
         validate_time_step(materials);
         wall_candidates_.assign(boundary_.walls().size(), {});
@@ -302,7 +316,7 @@ public:
                  (c.checks.positions[0].closest.capacity() + c.checks.positions[1].closest.capacity()) * sizeof(double) +
                  sizeof(ChunkScratch);
         b += (chunk_.capacity() + pair_chunk_.capacity()) * sizeof(std::size_t) + chunk_share_.capacity() * sizeof(double);
-        b += touching_.capacity() + waits_for_records_.capacity();
+        b += touching_.capacity() + waits_for_records_.capacity() + near_.capacity() * sizeof(std::uint32_t);
         for (const auto& c : scratch_) b += c.next_springs.capacity() * sizeof(Vec3);
         if constexpr (requires { neighbours_.memory_bytes(); }) b += neighbours_.memory_bytes();
         for (const auto& c : scratch_)
@@ -675,6 +689,7 @@ private:
             profile_.rebuilds += rebuilt ? 1 : 0;
         }
         moved_.resize(chunk_.size() - 1);
+        decide_near(rebuilt);
         const std::size_t continued =
             dispatch_force_pass(domain, end_step, check, begin_next, more, std::make_integer_sequence<unsigned, 8>{});
         if (begun_) moved_known_ = RangedNeighbourSearch<Neighbours>;
@@ -718,9 +733,58 @@ private:
 
     /// Pass 1 of the pair loop: touching[k] = 1 when pair k overlaps (touch_test.hpp, which says
     /// why a separate pass; in AVX2 lanes where the target has them).
+    /// With the near list (decide_near): over its pairs only, or building it.
     template <unsigned Periodic>
     void mark_touching(const PairView& v, std::size_t begin, std::size_t end) noexcept {
-        granular::mark_touching<Periodic>(v, begin, end, touching_.data());
+        if (near_mode_ == NearMode::listed) {
+            const std::uint32_t* near = near_.data();
+            const std::uint32_t* from = std::lower_bound(near, near + near_count_, begin);
+            const std::uint32_t* to = std::lower_bound(from, near + near_count_, end);
+            mark_touching_listed_pairs<Periodic>(v, from, static_cast<std::size_t>(to - from), touching_.data());
+        } else if (near_mode_ == NearMode::build && begin == near_built_to_) {
+            near_count_ += mark_touching_and_near<Periodic>(v, begin, end, options_.near_pair_gap, touching_.data(),
+                                                            near_.data() + near_count_);
+            near_built_to_ = end;
+        } else {
+            if (near_mode_ == NearMode::build) near_valid_ = false;  // ranges not in a row: no list
+            granular::mark_touching<Periodic>(v, begin, end, touching_.data());
+        }
+    }
+    /// Before a force pass: how its touch test runs. Over the near list when one thread runs
+    /// the step with its begin pass done (not ahead), the Verlet list was kept, the near list
+    /// is valid and that begin pass measured its displacements, and all the steps' relative
+    /// travel since the near list's build stays below near_pair_gap (less a margin of 1e-10 D
+    /// for the rounding of the distances); else the whole list, building the near list where
+    /// one thread runs the step.
+    void decide_near(bool rebuilt) {
+        near_mode_ = NearMode::all;
+        if constexpr (fused_begin) {
+            const double gap = options_.near_pair_gap;
+            if (gap <= 0.0 || options_.threads != 1 || begin_ahead_ || scratch_.empty() || chunk_.size() != 2) {
+                near_valid_ = false;
+                return;
+            }
+            PositionSums& m = scratch_[0].checks.positions[position_slot_];
+            const bool measured = m.motion_known;
+            m.motion_known = false;  // one step's travel, counted once
+            // the last pass built it over the whole list, range after range
+            if (!rebuilt && near_valid_ && measured && near_built_to_ == pairs_.size()) {
+                double range2 = 0.0;
+                for (std::size_t a = 0; a < 3; ++a) range2 += (m.motion_hi[a] - m.motion_lo[a]) * (m.motion_hi[a] - m.motion_lo[a]);
+                near_travel_ += std::sqrt(range2) * (1.0 + 1e-9);
+                if (near_travel_ + 1e-10 < gap) {
+                    near_mode_ = NearMode::listed;
+                    if (options_.profile) ++profile_.near_steps;
+                    return;
+                }
+            }
+            near_.resize(pairs_.size());
+            near_mode_ = NearMode::build;
+            near_count_ = near_built_to_ = 0;
+            near_travel_ = 0.0;
+            near_valid_ = true;
+            if (options_.profile) ++profile_.near_builds;
+        }
     }
     /// The first k in [k, end) with a[k] or b[k] non-zero (end if none): 8 flags per test.
     static std::size_t next_flagged(const std::uint8_t* a, const std::uint8_t* b, std::size_t k,
@@ -775,6 +839,10 @@ private:
     struct PositionSums {
         double finite = 0.0;          ///< sum of x + y + z (finiteness)
         std::vector<double> closest;  ///< per wall: smallest signed distance of a centre
+        /// the fused begin pass: per axis, the smallest and largest displacement of a grain
+        /// in the step [D] (before the wrap), for the near list (decide_near)
+        std::array<double, 3> motion_lo{}, motion_hi{};
+        bool motion_known = false;
     };
     struct CheckSums {
         double finite = 0.0, kinetic = 0.0;  ///< end pass: sum of w (finiteness), 2 x kinetic energy
@@ -1598,10 +1666,17 @@ private:
         double max2 = 0.0, finite = 0.0;
         // per axis, the smallest and largest centre coordinate (each wall's closest centre follows)
         double lox = inf, loy = inf, loz = inf, hix = -inf, hiy = -inf, hiz = -inf;
-#pragma omp simd reduction(max : max2, hix, hiy, hiz) reduction(+ : finite) reduction(min : lox, loy, loz)
+        // per axis, the smallest and largest displacement (the near list's travel)
+        double mlox = inf, mloy = inf, mloz = inf, mhix = -inf, mhiy = -inf, mhiz = -inf;
+#pragma omp simd reduction(max : max2, hix, hiy, hiz, mhix, mhiy, mhiz) reduction(+ : finite) \
+    reduction(min : lox, loy, loz, mlox, mloy, mloz)
         for (std::size_t i = 0; i < n; ++i) {
+            const double x0 = c.x[i], y0 = c.y[i], z0 = c.z[i];
             if constexpr (Kick) integ.begin_particle(c, i, dt);
             else integ.begin_drift_particle(c, i, dt);
+            const double mx = c.x[i] - x0, my = c.y[i] - y0, mz = c.z[i] - z0;
+            mlox = min_of(mlox, mx); mloy = min_of(mloy, my); mloz = min_of(mloz, mz);
+            mhix = max_of(mhix, mx); mhiy = max_of(mhiy, my); mhiz = max_of(mhiz, mz);
             bound.wrap_particle(c, i);
             const double x = c.x[i], y = c.y[i], z = c.z[i];
             if constexpr (Measured) max2 = max_of(max2, moved(s + i, x, y, z));
@@ -1617,6 +1692,12 @@ private:
         // for dir > 0 and at the largest for dir < 0 (the rounded product is monotonic in c)
         const auto walls = boundary_.walls();
         const std::array<double, 3> lo{lox, loy, loz}, hi{hix, hiy, hiz};
+        const std::array<double, 3> mlo{mlox, mloy, mloz}, mhi{mhix, mhiy, mhiz};
+        for (std::size_t a = 0; a < 3; ++a) {
+            sums.motion_lo[a] = std::min(sums.motion_lo[a], mlo[a]);
+            sums.motion_hi[a] = std::max(sums.motion_hi[a], mhi[a]);
+        }
+        sums.motion_known = true;
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
             const auto a = static_cast<std::size_t>(wall.axis);
@@ -2194,6 +2275,9 @@ private:
 
     void reset_position_sums(PositionSums& s) const {
         s.finite = 0.0;
+        s.motion_lo.fill(std::numeric_limits<double>::infinity());
+        s.motion_hi.fill(-std::numeric_limits<double>::infinity());
+        s.motion_known = false;
         s.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
     void reset_velocity_sums(CheckSums& s) const noexcept { s.finite = s.kinetic = 0.0; }
@@ -2443,6 +2527,15 @@ private:
     /// that begin pass only drifts.
     bool kicked_ahead_ = false;
     unsigned position_slot_ = 0;  ///< CheckSums::positions slot of the current positions' sums
+    /// The near list (SimulationOptions::near_pair_gap, decide_near): how this force pass's
+    /// touch test runs, the near pairs (increasing indices into the pair list), the relative
+    /// travel since its build [D], and whether it holds.
+    enum class NearMode : std::uint8_t { all, build, listed };
+    NearMode near_mode_ = NearMode::all;
+    std::vector<std::uint32_t> near_;
+    std::size_t near_count_ = 0, near_built_to_ = 0;
+    double near_travel_ = 0.0;
+    bool near_valid_ = false;
     double shortest_tc_ = 0.0;
 };
 

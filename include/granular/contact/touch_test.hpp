@@ -18,20 +18,61 @@
 
 namespace granular {
 
+/// Pair k's squared centre distance (minimum image on the periodic axes, the sum of squares
+/// left to right) and the sum of its radii: what every touch test compares.
+template <unsigned Periodic, class Parameters>
+[[gnu::always_inline]] inline void pair_separation(const PairView<Parameters>& v, std::size_t k, double& distance2,
+                                                   double& radius_sum) noexcept {
+    const std::size_t i = v.first[k], j = v.second[k];
+    const double dx = wrapped_difference<(Periodic & 1u) != 0>(v.x[i] - v.x[j], v.period[0], v.half_period[0]);
+    const double dy = wrapped_difference<(Periodic & 2u) != 0>(v.y[i] - v.y[j], v.period[1], v.half_period[1]);
+    const double dz = wrapped_difference<(Periodic & 4u) != 0>(v.z[i] - v.z[j], v.period[2], v.half_period[2]);
+    distance2 = dx * dx + dy * dy + dz * dz;
+    radius_sum = v.radius[i] + v.radius[j];
+}
+
 /// The touch test for pairs [begin, end), one pair at a time.
 template <unsigned Periodic, class Parameters>
 void mark_touching_scalar(const PairView<Parameters>& v, std::size_t begin, std::size_t end,
                           std::uint8_t* __restrict touching) noexcept {
-    const double *x = v.x, *y = v.y, *z = v.z, *rad = v.radius;
-    const auto *first = v.first, *second = v.second;
     for (std::size_t k = begin; k < end; ++k) {
-        const std::size_t i = first[k], j = second[k];
-        const double dx = wrapped_difference<(Periodic & 1u) != 0>(x[i] - x[j], v.period[0], v.half_period[0]);
-        const double dy = wrapped_difference<(Periodic & 2u) != 0>(y[i] - y[j], v.period[1], v.half_period[1]);
-        const double dz = wrapped_difference<(Periodic & 4u) != 0>(z[i] - z[j], v.period[2], v.half_period[2]);
-        const double rsum = rad[i] + rad[j];
-        touching[k] = static_cast<std::uint8_t>(dx * dx + dy * dy + dz * dz < rsum * rsum);
+        double d2 = 0.0, rsum = 0.0;
+        pair_separation<Periodic>(v, k, d2, rsum);
+        touching[k] = static_cast<std::uint8_t>(d2 < rsum * rsum);
     }
+}
+
+/// The touch test for the listed pairs only, k = listed[0], ..., listed[count - 1]: touching[k]
+/// as mark_touching_scalar; the other flags are left as they are (the near list's steps:
+/// SimulationOptions::near_pair_gap).
+template <unsigned Periodic, class Parameters>
+void mark_touching_listed(const PairView<Parameters>& v, const std::uint32_t* listed, std::size_t count,
+                          std::uint8_t* __restrict touching) noexcept {
+    for (std::size_t q = 0; q < count; ++q) {
+        const std::size_t k = listed[q];
+        double d2 = 0.0, rsum = 0.0;
+        pair_separation<Periodic>(v, k, d2, rsum);
+        touching[k] = static_cast<std::uint8_t>(d2 < rsum * rsum);
+    }
+}
+
+/// The touch test for pairs [begin, end) as mark_touching_scalar, and the near list: the
+/// indices k of the pairs closer than `gap` [D] from surface to surface (|x_i - x_j|^2 <
+/// (r_i + r_j + gap)^2) go to near[0], near[1], ... in increasing order; returns how many
+/// (near has room for end - begin).
+template <unsigned Periodic, class Parameters>
+std::size_t mark_touching_and_near(const PairView<Parameters>& v, std::size_t begin, std::size_t end, double gap,
+                                   std::uint8_t* __restrict touching, std::uint32_t* __restrict near) noexcept {
+    std::size_t count = 0;
+    for (std::size_t k = begin; k < end; ++k) {
+        double d2 = 0.0, rsum = 0.0;
+        pair_separation<Periodic>(v, k, d2, rsum);
+        touching[k] = static_cast<std::uint8_t>(d2 < rsum * rsum);
+        const double reach = rsum + gap;
+        near[count] = static_cast<std::uint32_t>(k);
+        count += d2 < reach * reach ? 1u : 0u;
+    }
+    return count;
 }
 
 #if defined(__AVX2__)
@@ -70,6 +111,42 @@ void mark_touching_x4(const PairView<Parameters>& v, std::size_t begin, std::siz
     mark_touching_scalar<Periodic>(v, k, end, touching);
 }
 #endif
+
+#if defined(__AVX2__)
+/// mark_touching_listed in AVX2 lanes, four listed pairs a group (the rest one at a time): the
+/// same operations in the same order as the scalar test, so the same flags.
+template <unsigned Periodic, class Parameters>
+void mark_touching_listed_x4(const PairView<Parameters>& v, const std::uint32_t* listed, std::size_t count,
+                             std::uint8_t* __restrict touching) noexcept {
+    using namespace detail_x4;
+    const double *x = v.x, *y = v.y, *z = v.z, *rad = v.radius;
+    std::size_t q = 0;
+    for (; q + 4 <= count; q += 4) {
+        const std::uint32_t* k = listed + q;
+        const std::uint32_t i[4] = {v.first[k[0]], v.first[k[1]], v.first[k[2]], v.first[k[3]]};
+        const std::uint32_t j[4] = {v.second[k[0]], v.second[k[1]], v.second[k[2]], v.second[k[3]]};
+        const __m256d dx = wrap<(Periodic & 1u) != 0>(_mm256_sub_pd(gather(x, i), gather(x, j)), v.period[0], v.half_period[0]);
+        const __m256d dy = wrap<(Periodic & 2u) != 0>(_mm256_sub_pd(gather(y, i), gather(y, j)), v.period[1], v.half_period[1]);
+        const __m256d dz = wrap<(Periodic & 4u) != 0>(_mm256_sub_pd(gather(z, i), gather(z, j)), v.period[2], v.half_period[2]);
+        const __m256d rsum = _mm256_add_pd(gather(rad, i), gather(rad, j));
+        const __m256d r2 = dot(dx, dy, dz, dx, dy, dz);
+        const int m = _mm256_movemask_pd(_mm256_cmp_pd(r2, _mm256_mul_pd(rsum, rsum), _CMP_LT_OQ));
+        for (int u = 0; u < 4; ++u) touching[k[u]] = static_cast<std::uint8_t>((m >> u) & 1);
+    }
+    mark_touching_listed<Periodic>(v, listed + q, count - q, touching);
+}
+#endif
+
+/// The listed pairs' touch test the simulator runs: in AVX2 lanes where the target has them.
+template <unsigned Periodic, class Parameters>
+[[gnu::always_inline]] inline void mark_touching_listed_pairs(const PairView<Parameters>& v, const std::uint32_t* listed,
+                                                              std::size_t count, std::uint8_t* touching) noexcept {
+#if defined(__AVX2__)
+    mark_touching_listed_x4<Periodic>(v, listed, count, touching);
+#else
+    mark_touching_listed<Periodic>(v, listed, count, touching);
+#endif
+}
 
 /// The touch test the simulator's pair loop runs: in AVX2 lanes where the target has them.
 template <unsigned Periodic, class Parameters>
