@@ -765,7 +765,7 @@ private:
                 return;
             }
             PositionSums& m = scratch_[0].checks.positions[position_slot_];
-            const bool measured = m.motion_known;
+            const bool measured = m.motion_known && !m.motion_missing;
             m.motion_known = false;  // one step's travel, counted once
             // the last pass built it over the whole list, range after range
             if (!rebuilt && near_valid_ && measured && near_built_to_ == pairs_.size()) {
@@ -841,8 +841,9 @@ private:
         std::vector<double> closest;  ///< per wall: smallest signed distance of a centre
         /// the fused begin pass: per axis, the smallest and largest displacement of a grain
         /// in the step [D] (before the wrap), for the near list (decide_near)
+        /// (known: a block measured them; missing: a block did not)
         std::array<double, 3> motion_lo{}, motion_hi{};
-        bool motion_known = false;
+        bool motion_known = false, motion_missing = false;
     };
     struct CheckSums {
         double finite = 0.0, kinetic = 0.0;  ///< end pass: sum of w (finiteness), 2 x kinetic energy
@@ -1648,11 +1649,16 @@ private:
                               : begin_run_fused<Measured, true>(s, f, dt, domain, sums, ring);
             if (kicked) return begin_run_fused<Measured, false>(s, f, dt, domain, sums, nullptr);
         }
+        // the near list's travel is measured where it may be used (decide_near): a cost of
+        // ~2 % of the step in the begin pass
+        if (options_.near_pair_gap > 0.0 && options_.threads == 1)
+            return begin_run_fused<Measured, true, true>(s, f, dt, domain, sums, nullptr);
         return begin_run_fused<Measured, true>(s, f, dt, domain, sums, nullptr);
     }
     /// Grains [s, f): Kick, the whole begin_particle, else only its drift; with a ring, the
-    /// body forces into it (their slots consecutive).
-    template <bool Measured, bool Kick>
+    /// body forces into it (their slots consecutive). Motion: the displacements' range per
+    /// axis into sums (the near list's travel).
+    template <bool Measured, bool Kick, bool Motion = false>
     double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
                            ForceRing* ring) noexcept {
         const ParticleColumns c = columns_from(s, nullptr);
@@ -1671,12 +1677,14 @@ private:
 #pragma omp simd reduction(max : max2, hix, hiy, hiz, mhix, mhiy, mhiz) reduction(+ : finite) \
     reduction(min : lox, loy, loz, mlox, mloy, mloz)
         for (std::size_t i = 0; i < n; ++i) {
-            const double x0 = c.x[i], y0 = c.y[i], z0 = c.z[i];
+            [[maybe_unused]] const double x0 = c.x[i], y0 = c.y[i], z0 = c.z[i];
             if constexpr (Kick) integ.begin_particle(c, i, dt);
             else integ.begin_drift_particle(c, i, dt);
-            const double mx = c.x[i] - x0, my = c.y[i] - y0, mz = c.z[i] - z0;
-            mlox = min_of(mlox, mx); mloy = min_of(mloy, my); mloz = min_of(mloz, mz);
-            mhix = max_of(mhix, mx); mhiy = max_of(mhiy, my); mhiz = max_of(mhiz, mz);
+            if constexpr (Motion) {
+                const double mx = c.x[i] - x0, my = c.y[i] - y0, mz = c.z[i] - z0;
+                mlox = min_of(mlox, mx); mloy = min_of(mloy, my); mloz = min_of(mloz, mz);
+                mhix = max_of(mhix, mx); mhiy = max_of(mhiy, my); mhiz = max_of(mhiz, mz);
+            }
             bound.wrap_particle(c, i);
             const double x = c.x[i], y = c.y[i], z = c.z[i];
             if constexpr (Measured) max2 = max_of(max2, moved(s + i, x, y, z));
@@ -1693,11 +1701,15 @@ private:
         const auto walls = boundary_.walls();
         const std::array<double, 3> lo{lox, loy, loz}, hi{hix, hiy, hiz};
         const std::array<double, 3> mlo{mlox, mloy, mloz}, mhi{mhix, mhiy, mhiz};
-        for (std::size_t a = 0; a < 3; ++a) {
-            sums.motion_lo[a] = std::min(sums.motion_lo[a], mlo[a]);
-            sums.motion_hi[a] = std::max(sums.motion_hi[a], mhi[a]);
+        if constexpr (Motion) {
+            for (std::size_t a = 0; a < 3; ++a) {
+                sums.motion_lo[a] = std::min(sums.motion_lo[a], mlo[a]);
+                sums.motion_hi[a] = std::max(sums.motion_hi[a], mhi[a]);
+            }
+            sums.motion_known = true;
+        } else {
+            sums.motion_missing = true;
         }
-        sums.motion_known = true;
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
             const auto a = static_cast<std::size_t>(wall.axis);
@@ -2277,7 +2289,7 @@ private:
         s.finite = 0.0;
         s.motion_lo.fill(std::numeric_limits<double>::infinity());
         s.motion_hi.fill(-std::numeric_limits<double>::infinity());
-        s.motion_known = false;
+        s.motion_known = s.motion_missing = false;
         s.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
     void reset_velocity_sums(CheckSums& s) const noexcept { s.finite = s.kinetic = 0.0; }
@@ -2289,6 +2301,7 @@ private:
 #pragma omp simd reduction(+ : sum)
         for (std::size_t i = b; i < e; ++i) sum += x[i] + y[i] + z[i];
         s.finite += sum;
+        s.motion_missing = true;  // (no displacements here)
         const auto walls = boundary_.walls();
         for (std::size_t w = 0; w < walls.size(); ++w) {
             const Wall& wall = walls[w];
