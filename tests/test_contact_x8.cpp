@@ -25,17 +25,7 @@
 
 using namespace granular;
 
-#if defined(__AVX512F__) || defined(__AVX2__)  // the helpers of the comparisons below (else they only warn)
 namespace {
-
-/// The paper's law through the generic scalar path of the simulator (not the lanes).
-struct ScalarPaperLaw : LinearSpringDashpot {};
-static_assert(ContactModel<ScalarPaperLaw>);
-
-using View = PairView<LinearSpringDashpot::parameters>;
-
-bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
-
 /// A flowing binary mixture: the shared flowing state's grains with y < 10 in a 10-wide
 /// channel, every third one made species 1 and 30 % heavier, the others 0.05 % smaller (the radii only
 /// shrink: no new overlaps), after `steps` steps.
@@ -59,6 +49,44 @@ ChuteSimulation flowing_mixture(const MaterialTable& m, std::size_t steps, int t
     sim.run(steps);
     return sim;
 }
+
+/// The touch test's view of a simulation's pair list: positions, radii and the periods only.
+template <class Sim>
+PairView<LinearSpringDashpot::parameters> touch_view(const Sim& sim) {
+    const ParticleData& p = sim.particles();
+    const PairList& pairs = sim.pairs();
+    const auto L = sim.boundary().domain().periods();
+    return {pairs.first.data(), pairs.second.data(), p.x.data(), p.y.data(), p.z.data(), nullptr,
+            nullptr, nullptr, nullptr, nullptr, nullptr, p.radius.data(), nullptr, nullptr, nullptr,
+            0, {L[0], L[1], L[2]}, {0.5 * L[0], 0.5 * L[1], 0.5 * L[2]}, 0.0, 0.0};
+}
+
+/// Pair k of the list, written out: the squared centre distance (the minimum image along the
+/// flow, x, the only periodic axis) and the sum of the radii.
+template <class Sim>
+void written_out_separation(const Sim& sim, std::size_t k, double& distance2, double& radius_sum) {
+    const ParticleData& p = sim.particles();
+    const std::size_t i = sim.pairs().first[k], j = sim.pairs().second[k];
+    const double L = sim.boundary().domain().periods()[0];
+    double dx = p.x[i] - p.x[j];
+    if (dx > 0.5 * L) dx -= L;
+    if (dx < -0.5 * L) dx += L;
+    const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j];
+    distance2 = dx * dx + dy * dy + dz * dz;
+    radius_sum = p.radius[i] + p.radius[j];
+}
+} // namespace
+
+#if defined(__AVX512F__) || defined(__AVX2__)  // the helpers of the comparisons below (else they only warn)
+namespace {
+
+/// The paper's law through the generic scalar path of the simulator (not the lanes).
+struct ScalarPaperLaw : LinearSpringDashpot {};
+static_assert(ContactModel<ScalarPaperLaw>);
+
+using View = PairView<LinearSpringDashpot::parameters>;
+
+bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
 
 MaterialTable mixed_materials() {
     // the large species stiffer, more dissipative and rougher: every entry of a row differs
@@ -181,9 +209,7 @@ TEST_CASE("the touch test in AVX2 lanes marks the scalar test's pairs", "[contac
         const ParticleData& p = sim.particles();
         const PairList& pairs = sim.pairs();
         const auto L = sim.boundary().domain().periods();
-        const PairView<P> v{pairs.first.data(), pairs.second.data(), p.x.data(), p.y.data(), p.z.data(), nullptr,
-                            nullptr, nullptr, nullptr, nullptr, nullptr, p.radius.data(), nullptr, nullptr, nullptr,
-                            0, {L[0], L[1], L[2]}, {0.5 * L[0], 0.5 * L[1], 0.5 * L[2]}, 0.0, 0.0};
+        const PairView<P> v = touch_view(sim);
         const std::size_t n = pairs.size();
         REQUIRE(n > 1000);
         // the reference: the test written out, the minimum image along the flow (x)
@@ -191,11 +217,9 @@ TEST_CASE("the touch test in AVX2 lanes marks the scalar test's pairs", "[contac
         std::size_t touching = 0, across = 0;
         for (std::size_t k = 0; k < n; ++k) {
             const std::size_t i = pairs.first[k], j = pairs.second[k];
-            double dx = p.x[i] - p.x[j];
-            if (dx > 0.5 * L[0]) dx -= L[0];
-            if (dx < -0.5 * L[0]) dx += L[0];
-            const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
-            expected[k] = dx * dx + dy * dy + dz * dz < rs * rs ? 1 : 0;
+            double d2 = 0.0, rs = 0.0;
+            written_out_separation(sim, k, d2, rs);
+            expected[k] = d2 < rs * rs ? 1 : 0;
             touching += expected[k];
             across += std::abs(p.x[i] - p.x[j]) > 0.5 * L[0] && expected[k] ? 1 : 0;
         }
@@ -271,25 +295,16 @@ TEST_CASE("the near list's build and the touch test over listed pairs mark the w
           "[contact][touch][near]") {
     using P = LinearSpringDashpot::parameters;
     auto sim = flowing_mixture(MaterialTable::paper(2), 50);
-    const ParticleData& p = sim.particles();
-    const PairList& pairs = sim.pairs();
-    const auto L = sim.boundary().domain().periods();
-    const PairView<P> v{pairs.first.data(), pairs.second.data(), p.x.data(), p.y.data(), p.z.data(), nullptr,
-                        nullptr, nullptr, nullptr, nullptr, nullptr, p.radius.data(), nullptr, nullptr, nullptr,
-                        0, {L[0], L[1], L[2]}, {0.5 * L[0], 0.5 * L[1], 0.5 * L[2]}, 0.0, 0.0};
-    const std::size_t n = pairs.size();
+    const PairView<P> v = touch_view(sim);
+    const std::size_t n = sim.pairs().size();
     REQUIRE(n > 1000);
     // the reference: touching, and closer than `gap` from surface to surface (minimum image along x)
     const double gap = 0.003;
     std::vector<std::uint8_t> expected(n);
     std::vector<std::uint32_t> expected_near;
     for (std::size_t k = 0; k < n; ++k) {
-        const std::size_t i = pairs.first[k], j = pairs.second[k];
-        double dx = p.x[i] - p.x[j];
-        if (dx > 0.5 * L[0]) dx -= L[0];
-        if (dx < -0.5 * L[0]) dx += L[0];
-        const double dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j], rs = p.radius[i] + p.radius[j];
-        const double d2 = dx * dx + dy * dy + dz * dz;
+        double d2 = 0.0, rs = 0.0;
+        written_out_separation(sim, k, d2, rs);
         expected[k] = d2 < rs * rs ? 1 : 0;
         if (d2 < (rs + gap) * (rs + gap)) expected_near.push_back(static_cast<std::uint32_t>(k));
     }
