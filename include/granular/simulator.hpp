@@ -105,7 +105,9 @@ struct SimulationOptions {
     /// grain's displacement), so a pair left out cannot touch before these lengths add up to
     /// the gap; then, and at every rebuild of the Verlet list, the near list is built again.
     /// The same flags as the full test, so the same trajectory. Like the Verlet list, it
-    /// needs neighbours().invalidate() after particles are moved by hand.
+    /// needs neighbours().invalidate() after particles are moved by hand. Measured on the Zen 3
+    /// VM at 9 167 grains: rebuilt every ~12 steps, 1.04-1.05x the one-thread step (medians
+    /// of paired runs; docs/performance.md).
     double near_pair_gap = 0.003;
 };
 
@@ -1649,8 +1651,9 @@ private:
                               : begin_run_fused<Measured, true>(s, f, dt, domain, sums, ring);
             if (kicked) return begin_run_fused<Measured, false>(s, f, dt, domain, sums, nullptr);
         }
-        // the near list's travel is measured where it may be used (decide_near): a cost of
-        // ~2 % of the step in the begin pass
+        // the near list's travel is measured where it may be used (decide_near): it cost
+        // 10-15 us of a ~270 us step in the begin pass at 9 167 grains (Zen 3 VM), in this
+        // loop or in loops of their own alike (docs/performance.md)
         if (options_.near_pair_gap > 0.0 && options_.threads == 1)
             return begin_run_fused<Measured, true, true>(s, f, dt, domain, sums, nullptr);
         return begin_run_fused<Measured, true>(s, f, dt, domain, sums, nullptr);
