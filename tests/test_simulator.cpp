@@ -424,6 +424,53 @@ TEST_CASE("the near list sees fast grains close its gap, across the periodic sea
     CHECK(near.particles().vx == full.particles().vx);
 }
 
+TEST_CASE("the near list counts every step's travel, to the step", "[near]") {
+    // Two grains closing head-on from just beyond the near gap (0.003 D) at speeds of 0.2 to
+    // 3 gaps per step (relative 0.0006-0.009 D a step), and a third drifting off: the contacts
+    // must start at the same step as with the full test for every speed and start, and the
+    // runs stay the same bit for bit. A travel one step late, or a step left out, would miss
+    // the first touching step for some of them.
+    const double r = 0.5, m = sphere_mass(r, 6.0 / std::numbers::pi);
+    // Checks every step, never (the next begin pass runs in the end pass) and every third.
+    std::size_t cases = 0;
+    for (const int check_every : {1, 0, 3}) {
+    std::size_t listed_steps = 0;
+    for (const double speed : {30.0, 47.0, 60.0, 95.0, 150.0, 220.0, 450.0})
+        for (const double start : {0.0031, 0.0035, 0.0047, 0.0059}) {
+            const auto make = [&](double gap) {
+                ParticleData p;
+                p.add(1, r, m, {5.0, 5.0, 5.0}, {0.5 * speed, 0.0, 0.0});
+                p.add(2, r, m, {5.0 + 1.0 + start, 5.0, 5.0}, {-0.5 * speed, 0.0, 0.0});
+                p.add(3, r, m, {2.0, 8.0, 8.0}, {0.0, 3.0, 0.0});
+                SimulationOptions o{2e-5, check_every};
+                o.near_pair_gap = gap;
+                o.profile = true;
+                o.max_overlap_fraction = 1.0;
+                MaterialPair elastic{2e5, 1.0, 1.0, 0.0, -1.0};
+                return Simulator<FrictionlessSpringDashpot, VerletList, PeriodicBox>(
+                    p, PeriodicBox({9.8, 9.8, 9.8}), MaterialTable(1, elastic, elastic), o, VerletList(0.4));
+            };
+            auto near = make(0.003), full = make(0.0);
+            std::vector<std::size_t> near_contacts, full_contacts;
+            for (int s = 0; s < 12; ++s) {
+                near.step();
+                full.step();
+                near_contacts.push_back(near.contact_count());
+                full_contacts.push_back(full.contact_count());
+            }
+            INFO("checks every " << check_every << " steps, relative speed " << speed << ", start " << start);
+            CHECK(near_contacts == full_contacts);
+            CHECK(full_contacts.back() == 1);  // they touch within the run
+            CHECK(near.particles().x == full.particles().x);
+            ++cases;
+            listed_steps += near.profile().near_steps;
+        }
+    INFO("checks every " << check_every << " steps");
+    CHECK(listed_steps > 28);  // the near list was in use
+    }
+    CHECK(cases == 84);
+}
+
 TEST_CASE("the near list's gap is validated", "[near][validation]") {
     const ChuteParameters c = testing::settling_bed(4, 4, 1);
     SimulationOptions o{testing::settling_dt};
