@@ -8,6 +8,7 @@
 #include <limits>
 #include <map>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include <granular/bench_state.hpp>
@@ -383,6 +384,30 @@ TEST_CASE("the near list gives the full touch test's trajectory", "[determinism]
     CHECK(threaded.profile().near_steps == 0);
 }
 
+namespace {
+/// Elastic frictionless grains in a periodic box of 9.8 D without gravity, the near list at
+/// `gap` (0: off) and the profile on (the near-list tests).
+Simulator<FrictionlessSpringDashpot, VerletList, PeriodicBox> near_test_box(const ParticleData& p, double gap,
+                                                                           double skin, SimulationOptions o) {
+    o.near_pair_gap = gap;
+    o.profile = true;
+    const MaterialPair elastic{2e5, 1.0, 1.0, 0.0, -1.0};
+    return {p, PeriodicBox({9.8, 9.8, 9.8}), MaterialTable(1, elastic, elastic), o, VerletList(skin)};
+}
+/// `steps` steps of both runs side by side; each one's contact count after every step.
+template <class Sim>
+std::pair<std::vector<std::size_t>, std::vector<std::size_t>> contacts_side_by_side(Sim& a, Sim& b, int steps) {
+    std::vector<std::size_t> ca, cb;
+    for (int s = 0; s < steps; ++s) {
+        a.step();
+        b.step();
+        ca.push_back(a.contact_count());
+        cb.push_back(b.contact_count());
+    }
+    return {ca, cb};
+}
+} // namespace
+
 TEST_CASE("the near list sees fast grains close its gap, across the periodic seam too", "[near]") {
     // Two pairs in a periodic box, without gravity: one closing at 25 sqrt(gD), one across the
     // x seam at 13, each starting 0.0035 D apart, beyond the near gap of 0.003 (left out of the
@@ -397,21 +422,10 @@ TEST_CASE("the near list sees fast grains close its gap, across the periodic sea
         p.add(3, r, m, {0.4, 2.0, 2.0}, {-6.5, 0.0, 0.0});
         p.add(4, r, m, {0.4 - start + 9.8, 2.0, 2.0}, {6.5, 0.0, 0.0});
         p.add(5, r, m, {5.0, 8.0, 8.0}, {0.0, 10.0, 0.0});
-        SimulationOptions o{2e-5};
-        o.near_pair_gap = gap;
-        o.profile = true;
-        MaterialPair elastic{2e5, 1.0, 1.0, 0.0, -1.0};
-        return Simulator<FrictionlessSpringDashpot, VerletList, PeriodicBox>(
-            p, PeriodicBox({9.8, 9.8, 9.8}), MaterialTable(1, elastic, elastic), o, VerletList(0.15));
+        return near_test_box(p, gap, 0.15, SimulationOptions{2e-5});
     };
     auto near = make(0.003), full = make(0.0);
-    std::vector<std::size_t> near_contacts, full_contacts;
-    for (int s = 0; s < 40; ++s) {
-        near.step();
-        full.step();
-        near_contacts.push_back(near.contact_count());
-        full_contacts.push_back(full.contact_count());
-    }
+    const auto [near_contacts, full_contacts] = contacts_side_by_side(near, full, 40);
     CHECK(near_contacts == full_contacts);
     // the first pair touches after 7 steps (5e-4 D each), the seam pair after 14 (2.6e-4 D each)
     CHECK(full_contacts[5] == 0);
@@ -443,21 +457,11 @@ TEST_CASE("the near list counts every step's travel, to the step", "[near]") {
                 p.add(2, r, m, {5.0 + 1.0 + start, 5.0, 5.0}, {-0.5 * speed, 0.0, 0.0});
                 p.add(3, r, m, {2.0, 8.0, 8.0}, {0.0, 3.0, 0.0});
                 SimulationOptions o{2e-5, check_every};
-                o.near_pair_gap = gap;
-                o.profile = true;
                 o.max_overlap_fraction = 1.0;
-                MaterialPair elastic{2e5, 1.0, 1.0, 0.0, -1.0};
-                return Simulator<FrictionlessSpringDashpot, VerletList, PeriodicBox>(
-                    p, PeriodicBox({9.8, 9.8, 9.8}), MaterialTable(1, elastic, elastic), o, VerletList(0.4));
+                return near_test_box(p, gap, 0.4, o);
             };
             auto near = make(0.003), full = make(0.0);
-            std::vector<std::size_t> near_contacts, full_contacts;
-            for (int s = 0; s < 12; ++s) {
-                near.step();
-                full.step();
-                near_contacts.push_back(near.contact_count());
-                full_contacts.push_back(full.contact_count());
-            }
+            const auto [near_contacts, full_contacts] = contacts_side_by_side(near, full, 12);
             INFO("checks every " << check_every << " steps, relative speed " << speed << ", start " << start);
             CHECK(near_contacts == full_contacts);
             CHECK(full_contacts.back() == 1);  // they touch within the run

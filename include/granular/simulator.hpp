@@ -752,6 +752,8 @@ private:
             granular::mark_touching<Periodic>(v, begin, end, touching_.data());
         }
     }
+    /// The near list may run: a gap, one thread (the begin pass measures its travel then).
+    [[nodiscard]] bool near_list_enabled() const noexcept { return options_.near_pair_gap > 0.0 && options_.threads == 1; }
     /// Before a force pass: how its touch test runs. Over the near list when one thread runs
     /// the step with its begin pass done (not ahead), the Verlet list was kept, the near list
     /// is valid and that begin pass measured its displacements, and all the steps' relative
@@ -762,7 +764,7 @@ private:
         near_mode_ = NearMode::all;
         if constexpr (fused_begin) {
             const double gap = options_.near_pair_gap;
-            if (gap <= 0.0 || options_.threads != 1 || begin_ahead_ || scratch_.empty() || chunk_.size() != 2) {
+            if (!near_list_enabled() || begin_ahead_ || scratch_.empty() || chunk_.size() != 2) {
                 near_valid_ = false;
                 return;
             }
@@ -1651,10 +1653,10 @@ private:
                               : begin_run_fused<Measured, true>(s, f, dt, domain, sums, ring);
             if (kicked) return begin_run_fused<Measured, false>(s, f, dt, domain, sums, nullptr);
         }
-        // the near list's travel is measured where it may be used (decide_near): it cost
-        // 10-15 us of a ~270 us step in the begin pass at 9 167 grains (Zen 3 VM), in this
-        // loop or in loops of their own alike (docs/performance.md)
-        if (options_.near_pair_gap > 0.0 && options_.threads == 1)
+        // the near list's travel is measured where it may be used: it cost 10-15 us of a
+        // ~270 us step in the begin pass at 9 167 grains (Zen 3 VM), in this loop or in loops
+        // of their own alike (docs/performance.md)
+        if (near_list_enabled())
             return begin_run_fused<Measured, true, true>(s, f, dt, domain, sums, nullptr);
         return begin_run_fused<Measured, true>(s, f, dt, domain, sums, nullptr);
     }
@@ -1703,8 +1705,8 @@ private:
         // for dir > 0 and at the largest for dir < 0 (the rounded product is monotonic in c)
         const auto walls = boundary_.walls();
         const std::array<double, 3> lo{lox, loy, loz}, hi{hix, hiy, hiz};
-        const std::array<double, 3> mlo{mlox, mloy, mloz}, mhi{mhix, mhiy, mhiz};
         if constexpr (Motion) {
+            const std::array<double, 3> mlo{mlox, mloy, mloz}, mhi{mhix, mhiy, mhiz};
             for (std::size_t a = 0; a < 3; ++a) {
                 sums.motion_lo[a] = std::min(sums.motion_lo[a], mlo[a]);
                 sums.motion_hi[a] = std::max(sums.motion_hi[a], mhi[a]);
