@@ -53,6 +53,41 @@ void check_same_state(const Sim& a, const Sim& b) {
     CHECK(a.pairs().history() == b.pairs().history());
     CHECK(a.wall_history() == b.wall_history());
 }
+
+/// A run (a) that failed a check in a step that another step of the run was to follow,
+/// against single steps (b) that failed at the same step: that step's end pass has given the
+/// next step's half kick with the failing step's forces, v = v_b + dt/2 F_b/m and
+/// w = w_b + dt/2 T_b/I, to the bit (velocity Verlet); the positions and springs are the
+/// step's. With `seeded` (the forces were in the particle arrays, not in the ring), it has also
+/// set the next evaluation's seed there: F = m g, T = 0. Returns how many grains the kick changed.
+template <class Sim>
+std::size_t check_fault_kicked_ahead(const Sim& a, const Sim& b, double dt, bool seeded) {
+    const ParticleData &p = a.particles(), &q = b.particles();
+    CHECK(a.step_count() == b.step_count());
+    CHECK(p.x == q.x);
+    CHECK(p.y == q.y);
+    CHECK(p.z == q.z);
+    CHECK(a.pairs().history() == b.pairs().history());
+    CHECK(a.wall_history() == b.wall_history());
+    const double h = 0.5 * dt;
+    const Vec3 g = a.boundary().gravity();
+    std::size_t differ = 0, not_seeded = 0, kicked = 0;
+    for (std::size_t i = 0; i < q.size(); ++i) {
+        const double vx = q.vx[i] + h * q.inv_mass[i] * q.fx[i], vy = q.vy[i] + h * q.inv_mass[i] * q.fy[i],
+                     vz = q.vz[i] + h * q.inv_mass[i] * q.fz[i];
+        const double wx = q.wx[i] + h * q.inv_inertia[i] * q.tx[i], wy = q.wy[i] + h * q.inv_inertia[i] * q.ty[i],
+                     wz = q.wz[i] + h * q.inv_inertia[i] * q.tz[i];
+        if (p.vx[i] != vx || p.vy[i] != vy || p.vz[i] != vz || p.wx[i] != wx || p.wy[i] != wy || p.wz[i] != wz)
+            ++differ;
+        if (seeded && (p.fx[i] != p.mass[i] * g.x || p.fy[i] != p.mass[i] * g.y || p.fz[i] != p.mass[i] * g.z ||
+                       p.tx[i] != 0.0 || p.ty[i] != 0.0 || p.tz[i] != 0.0))
+            ++not_seeded;
+        if (p.vz[i] != q.vz[i]) ++kicked;
+    }
+    CHECK(differ == 0);
+    CHECK(not_seeded == 0);
+    return kicked;
+}
 } // namespace
 
 TEST_CASE("elastic frictionless gas in a periodic box conserves energy and momentum", "[conservation]") {
@@ -648,7 +683,8 @@ TEST_CASE("too large an overlap and a kinetic-energy blow-up stop the run", "[ch
         REQUIRE(thrown);
         CHECK(a.step_count() == b.step_count());
         CHECK(a.particles().z == b.particles().z);
-        CHECK(a.particles().vz == b.particles().vz);
+        // the run's failing step had given the next step's half kick and seed (its end pass)
+        CHECK(check_fault_kicked_ahead(a, b, a.time_step(), true) > 0);
     }
     SECTION("an escape inside run() is reported at its own step, as step by step") {
         // one grain flying at the side wall y = 0: 0.6 D from it after the first drift, through
@@ -708,6 +744,35 @@ TEST_CASE("restore continues bit-identically to an uninterrupted run", "[restart
     ParticleData wrong = p;
     wrong.x.pop_back();
     CHECK_THROWS(b.restore(p, pairs, {}, step, time));
+}
+
+TEST_CASE("a restore after a fault starts from the restored velocities, not the fault's half kick", "[restart][checks]") {
+    // A run that fails a check leaves its velocities with the next step's half kick given (the
+    // fault tests); the simulator knows that its next begin pass must only drift. A restore
+    // brings velocities of their own: the next step must kick them, on one thread and on two.
+    const ChuteParameters c = testing::settling_bed(6, 8, 2);
+    const MaterialTable m = testing::settling_materials();
+    for (const int threads : {1, 2}) {
+        INFO(threads << " threads");
+        SimulationOptions o{testing::settling_dt};
+        o.max_overlap_fraction = 0.001;  // the bed's settling passes it after > 1 000 steps
+        o.threads = threads;
+        auto a = make_chute_simulation(c, m, o);
+        const ParticleData p = a.particles();
+        const PairList pairs = a.pairs();
+        const auto walls = a.wall_history();
+        const auto step = a.step_count();
+        const double time = a.time();
+        CHECK_THROWS_AS(a.run(30000), simulation_error);
+        REQUIRE(a.step_count() > 1000);
+        a.restore(p, pairs, walls, step, time);
+        a.run(300);
+        auto b = make_chute_simulation(c, m, o);
+        b.run(300);
+        CHECK(a.step_count() == b.step_count());
+        check_same_state(a, b);
+        CHECK(a.particles().wy == b.particles().wy);
+    }
 }
 
 TEST_CASE("threads give the serial bits across the restart of their progress tokens", "[determinism][threads]") {
@@ -800,10 +865,15 @@ TEST_CASE("a fault between two rebuilds of a threaded run is reported at its own
     CHECK(in_run == stepwise);
     CHECK(a.step_count() == b.step_count());
     CHECK(a.step_count() > 1000);  // well into the run, after many steps without a rebuild
-    CHECK(a.particles().x == b.particles().x);
-    CHECK(a.particles().vz == b.particles().vz);
-    CHECK(a.particles().wy == b.particles().wy);
-    CHECK(a.pairs().history() == b.pairs().history());
+    // the failing step's end pass had given the next step's half kick and seed (with a full
+    // team: one chunk per thread; a smaller team's end pass leaves the velocities as they are)
+#ifdef _OPENMP
+    const bool full_team = omp_get_thread_limit() >= 2;
+#else
+    const bool full_team = false;
+#endif
+    if (full_team) CHECK(check_fault_kicked_ahead(a, b, testing::settling_dt, true) > b.particles().size() / 2);
+    else check_same_state(a, b);
     // run() went on from step to step inside the parallel region (the barrier between them)
     CHECK(a.profile().begin_wait > 0.0);
     CHECK(b.profile().begin_wait == 0.0);
@@ -997,11 +1067,11 @@ TEST_CASE("forces kept only in the ring give the serial bits", "[determinism][th
 
 TEST_CASE("a fault in a run with the begin pass ahead is reported at its own step", "[checks]") {
     // As for threads above: the failing step of run() and of single steps give the same
-    // message and the same state, with the ahead begin forced on (a settling bed), on one
-    // thread and on two. With the force ring forced on too, the same step, message and
-    // positions, except that the ring step has given each grain the next step's half kick with
-    // the failing step's forces already: v = v_single + dt/2 F/m and w = w_single + dt/2 T/I,
-    // to the bit.
+    // message, step and positions, with the ahead begin forced on (a settling bed), on one
+    // thread and on two; the failing step has given each grain the next step's half kick with
+    // its forces already: v = v_single + dt/2 F/m and w = w_single + dt/2 T/I, to the bit.
+    // Without the force ring it has also set the next evaluation's seed F = m g, T = 0 in the
+    // particle arrays (with the ring the seed goes to the ring).
     const ChuteParameters c = testing::settling_bed(6, 8, 2);
     const MaterialTable m = testing::settling_materials();
     for (const bool ring : {false, true})
@@ -1032,24 +1102,14 @@ TEST_CASE("a fault in a run with the begin pass ahead is reported at its own ste
 #else
             const bool full_team = threads == 1;
 #endif
-            if (!ring || !full_team) {  // no ring (threads ring only with a full team)
-                CHECK(a.profile().ring_steps == 0);
+            const bool ringed = ring && full_team;  // threads ring only with a full team
+            if (ringed) CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
+            else CHECK(a.profile().ring_steps == 0);
+            if (!full_team) {  // a smaller team than chunks: the end pass leaves the velocities as they are
                 check_same_state(a, b);
                 continue;
             }
-            CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
-            const ParticleData &p = a.particles(), &q = b.particles();
-            CHECK(p.x == q.x);
-            CHECK(p.z == q.z);
-            const double h = 0.5 * testing::settling_dt;
-            std::size_t differ = 0, kicked = 0;
-            for (std::size_t i = 0; i < q.size(); ++i) {
-                const double vx = q.vx[i] + h * q.inv_mass[i] * q.fx[i], vz = q.vz[i] + h * q.inv_mass[i] * q.fz[i];
-                const double wy = q.wy[i] + h * q.inv_inertia[i] * q.ty[i];
-                if (p.vx[i] != vx || p.vz[i] != vz || p.wy[i] != wy) ++differ;
-                if (p.vz[i] != q.vz[i]) ++kicked;
-            }
-            CHECK(differ == 0);
-            CHECK(kicked > q.size() / 2);  // the kick is there (gravity alone gives every grain one)
+            // the kick is there (gravity alone gives every grain one); the seed where no ring held the forces
+            CHECK(check_fault_kicked_ahead(a, b, testing::settling_dt, !ringed) > b.particles().size() / 2);
         }
 }

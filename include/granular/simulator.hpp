@@ -336,6 +336,7 @@ public:
     /// Recompute forces at the current state (after the state was edited by hand).
     void refresh() {
         neighbours_.invalidate();
+        kicked_ahead_ = seeded_ahead_ = false;  // the edited velocities are the step's
         setup_evaluation();
         if (overlap_excess_ > 0.0) report_overlap();
         if (wall_overlap_excess_ > 0.0) report_wall_overlap();
@@ -378,6 +379,10 @@ public:
         neighbours_.invalidate();
         chunk_.clear();
         begun_ = forces_seeded_ = begin_ahead_ = false;
+        kicked_ahead_ = seeded_ahead_ = false;  // the restored velocities are the step's
+        // the overlaps were the old state's (a failed run's, say); the restored state's are
+        // checked at its first force evaluation
+        overlap_excess_ = wall_overlap_excess_ = -std::numeric_limits<double>::infinity();
         previous_kinetic_energy_ = kinetic_energy();
         check_state();
     }
@@ -497,11 +502,16 @@ private:
     }
     /// Where a pass's forces live and whether its begin pass kicks: a ring step's forces in
     /// the chunks' rings; after a ring step the velocities carry the begin pass's kick.
+    /// kick_next: the end pass gives the next step's begin kick (a ring step's always does)
+    /// and, outside a ring step, sets the next force evaluation's seed F = m g, T = 0 in the
+    /// particle arrays; seeded: the begin pass finds that seed there (it sets a ring's).
     struct ForceMode {
-        bool ring = false, kicked = false;
+        bool ring = false, kicked = false, kick_next = false, seeded = false;
     };
     /// The one-thread force pass's mode (its flags are members; threads keep theirs per step).
-    [[nodiscard]] ForceMode serial_mode() const noexcept { return {ring_step_, kicked_ahead_}; }
+    [[nodiscard]] ForceMode serial_mode() const noexcept {
+        return {ring_step_, kicked_ahead_, ring_step_ || kick_next_, seeded_ahead_};
+    }
     /// The chunk that holds grain i.
     [[nodiscard]] std::size_t chunk_of(std::size_t i) const noexcept {
         std::size_t c = 0;
@@ -562,8 +572,8 @@ private:
             moved_.assign(T, 0);
             if (scratch_.size() < T) scratch_.resize(T);
             const Domain domain = boundary_.domain();
-            for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain, step_, {false, kicked_ahead_}); });
-            kicked_ahead_ = false;  // (the begin pass only drifted where the velocities carried its kick)
+            for_chunks(T, [&](std::size_t c) { begin_chunk(c, dt, domain, step_, {false, kicked_ahead_, false, seeded_ahead_}); });
+            kicked_ahead_ = seeded_ahead_ = false;  // (the begin pass only drifted where the velocities carried its kick)
             position_slot_ ^= 1u;
             moved_known_ = RangedNeighbourSearch<Neighbours>;
             forces_seeded_ = true;
@@ -1532,14 +1542,15 @@ private:
         if constexpr (fused_begin) {  // the end pass is fused where the begin pass is
             // on a ring step, in runs of consecutive slots, each kicked twice
             ForceRing* ring = mode.ring && e > b ? &scratch_[chunk_of(b)].ring : nullptr;  // a block is in one chunk
+            const bool kick = mode.ring || mode.kick_next;
             for (std::size_t q = b; q < e;) {
                 const std::size_t r = ring != nullptr ? ring->run_end(q, e) : e;
                 if (check) {
-                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<true, true>(q, r, sums, ring));
-                    else end_run_fused<true, false>(q, r, sums, ring);
+                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<true, true>(q, r, sums, ring, kick));
+                    else end_run_fused<true, false>(q, r, sums, ring, kick);
                 } else {
-                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<false, true>(q, r, sums, ring));
-                    else end_run_fused<false, false>(q, r, sums, ring);
+                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<false, true>(q, r, sums, ring, kick));
+                    else end_run_fused<false, false>(q, r, sums, ring, kick);
                 }
                 q = r;
             }
@@ -1561,17 +1572,20 @@ private:
     /// trajectory; only the sums add in another order. With Check, adds the block's check sums;
     /// with NextDrift, returns its largest squared next drift (else 0).
     template <bool Check, bool NextDrift>
-    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring) noexcept {
+    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring, bool kick_next) noexcept {
         if constexpr (rings_forces)
             if (ring != nullptr) return end_run_fused<Check, NextDrift, true>(b, e, sums, ring);
+        if constexpr (kicks_ahead)
+            if (kick_next) return end_run_fused<Check, NextDrift, false, true>(b, e, sums, nullptr);
         return end_run_fused<Check, NextDrift, false>(b, e, sums, nullptr);
     }
     /// Ring: the forces from the ring (grains [b, e) in consecutive slots) and, after the
     /// sums and the bound, the next begin pass's kick with them (kicked_ahead_).
-    template <bool Check, bool NextDrift, bool Ring>
+    template <bool Check, bool NextDrift, bool Ring, bool KickNext = Ring>
     double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring) noexcept {
         const ParticleColumns c = columns_from(b, ring);
         const std::size_t n = e - b;
+        [[maybe_unused]] const Vec3 g = boundary_.gravity();
         const Integ& integ = integrator_;
         const double dt = options_.time_step;
         double finite = 0.0, ke = 0.0, drift2 = 0.0;
@@ -1585,7 +1599,11 @@ private:
                 ke += c.mass[i] * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
             }
             if constexpr (NextDrift) drift2 = max_of(drift2, integ.next_drift2(c, i, dt));
-            if constexpr (Ring) integ.begin_kick_particle(c, i, dt);
+            if constexpr (KickNext) integ.begin_kick_particle(c, i, dt);
+            if constexpr (KickNext && !Ring) {  // the next force evaluation's seed (mode.seeded)
+                c.fx[i] = c.mass[i] * g.x; c.fy[i] = c.mass[i] * g.y; c.fz[i] = c.mass[i] * g.z;
+                c.tx[i] = 0.0; c.ty[i] = 0.0; c.tz[i] = 0.0;
+            }
         }
         if constexpr (Check) {
             sums.finite += finite;
@@ -1627,6 +1645,8 @@ private:
                                         PointwiseNeighbourSearch<Neighbours>;
     /// Ring steps are compiled (ForceRing).
     static constexpr bool rings_forces = fused_begin && begins_ahead && SplitBeginIntegrator<Integ>;
+    /// The end pass may give the next step's begin kick (SplitBeginIntegrator).
+    static constexpr bool kicks_ahead = fused_begin && SplitBeginIntegrator<Integ>;
     /// The fused begin pass of grains [s, f) (fused_begin); returns their largest squared
     /// displacement since the list was built (infinite without a reference).
     /// On a ring step, the body forces go to the ring (in runs of consecutive slots); after a
@@ -1638,19 +1658,27 @@ private:
         double max2 = 0.0;
         for (std::size_t b = s; b < f;) {
             const std::size_t e = ring != nullptr ? ring->run_end(b, f) : f;
-            max2 = std::max(max2, measured ? begin_run_fused<true>(b, e, dt, domain, sums, mode.kicked, ring)
-                                           : begin_run_fused<false>(b, e, dt, domain, sums, mode.kicked, ring));
+            max2 = std::max(max2, measured ? begin_run_fused<true>(b, e, dt, domain, sums, mode, ring)
+                                           : begin_run_fused<false>(b, e, dt, domain, sums, mode, ring));
             b = e;
         }
         return measured ? max2 : std::numeric_limits<double>::infinity();
     }
     template <bool Measured>
     double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
-                           bool kicked, ForceRing* ring) noexcept {
+                           ForceMode mode, ForceRing* ring) noexcept {
+        const bool kicked = mode.kicked;
         if constexpr (rings_forces) {
             if (ring != nullptr)
                 return kicked ? begin_run_fused<Measured, false>(s, f, dt, domain, sums, ring)
                               : begin_run_fused<Measured, true>(s, f, dt, domain, sums, ring);
+        }
+        if constexpr (kicks_ahead) {
+            if (kicked && mode.seeded) {  // the end pass kicked and seeded: only the drift is left
+                if (near_list_enabled())
+                    return begin_run_fused<Measured, false, true, false>(s, f, dt, domain, sums, nullptr);
+                return begin_run_fused<Measured, false, false, false>(s, f, dt, domain, sums, nullptr);
+            }
             if (kicked) return begin_run_fused<Measured, false>(s, f, dt, domain, sums, nullptr);
         }
         // the near list's travel is measured where it may be used: it cost 10-15 us of a
@@ -1663,7 +1691,7 @@ private:
     /// Grains [s, f): Kick, the whole begin_particle, else only its drift; with a ring, the
     /// body forces into it (their slots consecutive). Motion: the displacements' range per
     /// axis into sums (the near list's travel).
-    template <bool Measured, bool Kick, bool Motion = false>
+    template <bool Measured, bool Kick, bool Motion = false, bool Seed = true>
     double begin_run_fused(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
                            ForceRing* ring) noexcept {
         const ParticleColumns c = columns_from(s, nullptr);
@@ -1697,8 +1725,10 @@ private:
             lox = min_of(lox, x); loy = min_of(loy, y); loz = min_of(loz, z);
             hix = max_of(hix, x); hiy = max_of(hiy, y); hiz = max_of(hiz, z);
             // the next force evaluation starts from m g (forces_seeded_)
-            seed.fx[i] = c.mass[i] * g.x; seed.fy[i] = c.mass[i] * g.y; seed.fz[i] = c.mass[i] * g.z;
-            seed.tx[i] = 0.0; seed.ty[i] = 0.0; seed.tz[i] = 0.0;
+            if constexpr (Seed) {
+                seed.fx[i] = c.mass[i] * g.x; seed.fy[i] = c.mass[i] * g.y; seed.fz[i] = c.mass[i] * g.z;
+                seed.tx[i] = 0.0; seed.ty[i] = 0.0; seed.tz[i] = 0.0;
+            }
         }
         sums.finite += finite;
         // a wall's closest centre, min over i of dir (c_i - pos), is taken at the smallest c
@@ -1794,6 +1824,9 @@ private:
                 begin_ahead_range(tail, n);
             }
             const bool bound_next = use_ahead && end_step && begin_next;
+            // the end pass gives the next step's begin kick, while the forces are in cache, when
+            // another step of this run follows (the last one leaves its velocities synchronised)
+            if constexpr (kicks_ahead) kick_next_ = end_step && begin_next && !ring_step_;
             double drift2 = 0.0;  // bound of the next step's squared drift
             const auto* first = pairs_.first.data();
             std::size_t kb = 0;
@@ -1817,7 +1850,9 @@ private:
                 const double t2 = profile_now();
                 if (end_step) end_block(b, e, check, s.checks, bound_next ? &drift2 : nullptr, serial_mode());
                 const double t3 = profile_now();
-                if (begin_in_blocks) moved = begin_block(b, e, dt, domain, next_positions, moved, nullptr, serial_mode());
+                if (begin_in_blocks)
+                    moved = begin_block(b, e, dt, domain, next_positions, moved, nullptr,
+                                        {false, kick_next_, false, kick_next_});
                 t_walls += t2 - t1;
                 t_end += t3 - t2;
                 t_begin += profile_now() - t3;
@@ -1845,8 +1880,9 @@ private:
             }
             const double t3 = profile_now();
             // this step's begin pass is done; after a ring step the velocities carry the next one's kick
-            kicked_ahead_ = ring_step_;
-            ring_step_ = false;
+            kicked_ahead_ = ring_step_ || (kick_next_ && !begin_in_blocks);
+            seeded_ahead_ = kick_next_ && !begin_in_blocks;
+            ring_step_ = kick_next_ = false;
             if (begin_in_blocks) {
                 begun_ = true;
                 moved_[0] = moved ? 1 : 0;
@@ -1861,7 +1897,7 @@ private:
                 begun_ = go_on && !begin_ahead_;
                 if (begun_) {
                     begin_chunk(0, dt, domain, step_ + 1, serial_mode());
-                    kicked_ahead_ = false;
+                    kicked_ahead_ = seeded_ahead_ = false;
                 }
             }
             if (prof) {
@@ -1920,13 +1956,14 @@ private:
             }
             // read before the region: thread 0 sets the member when the region ends, while a
             // thread that has no work left with it may not have started yet
-            const bool kicked_at_start = kicked_ahead_;
+            const bool kicked_at_start = kicked_ahead_, seeded_at_start = seeded_ahead_;
 #pragma omp parallel num_threads(options_.threads)
             {
                 const auto [tid, nt] = thread_in_team();
                 bool step_seeded = seeded, step_check = check, step_begin_next = begin_next;
                 bool step_ahead = false;  // this step's begin pass runs in its pair sweep
                 bool step_kicked = kicked_at_start;  // the velocities carry this step's begin kick
+                bool step_found_seed = seeded_at_start;  // and the force arrays its seed (ForceMode::seeded)
                 double waited = 0.0;  // (profile) this thread's seconds at the barriers
                 const auto team = nt;  // clang 14 cannot capture a structured binding
                 const bool overlapped = nt == C;  // one chunk per thread: no barrier after the pairs
@@ -1975,10 +2012,15 @@ private:
                             if (d != tid) wait_progress(verdict_read_[d], token - 1, 1, tid);
                     // a ring step: its forces in the chunks' rings, each grain kicked twice
                     const bool step_ring = region_rings && overlapped && step_ahead && end_step && step_begin_next;
+                    // the end pass gives the next step's begin kick (and, outside the ring, its
+                    // seed) when another step of the run follows; with a full team, whose post-pair
+                    // phase carries the mode (finish_chunk does not)
+                    const bool step_kick_next = step_ring || (kicks_ahead && overlapped && end_step && step_begin_next);
+                    const bool step_seeds_next = step_kick_next && !step_ring;
                     PostPairWork work;
                     work.end_step = end_step;
                     work.check = step_check;
-                    work.mode = {step_ring, step_kicked};
+                    work.mode = {step_ring, step_kicked, step_kick_next, step_found_seed};
                     if (overlapped && bound_next) work.drift2 = &scratch_[tid].next_drift2[parity];
                     if (overlapped && end_step && step_check) start_end_sums(scratch_[tid].checks);
                     const auto settled_post = settled_after_rows(tid, token, work);
@@ -1991,7 +2033,7 @@ private:
                             for (std::size_t c = tid; c < C; c += nt) {
                                 const AheadMeasures m = start_ahead_measures(c, parity);
                                 begin_blocks_ahead(chunk_[c], chunk_[c + 1], dt, domain, m.sums, m.max2, m.frame,
-                                                   {false, step_kicked});
+                                                   {false, step_kicked, false, step_found_seed});
                             }
                             wait_at_barrier();
                         }
@@ -2086,7 +2128,7 @@ private:
                     if (begin && !next_ahead) {
                         for (std::size_t c = tid; c < C; c += nt) {
                             const double a = wall_clock();
-                            begin_chunk(c, dt, domain, first_step + s + 1, {false, step_ring});
+                            begin_chunk(c, dt, domain, first_step + s + 1, {false, step_kick_next, false, step_seeds_next});
                             scratch_[c].busy += wall_clock() - a;
                         }
                     }
@@ -2122,7 +2164,8 @@ private:
                         }
                         step_seeded = true;
                         step_ahead = true;
-                        step_kicked = step_ring;  // the next step's begin pass, ahead in its sweep
+                        step_kicked = step_kick_next;  // the next step's begin pass, ahead in its sweep
+                        step_found_seed = step_seeds_next;
                         step_check = check_step(first_step + s + 1);
                         step_begin_next = s + 1 < more;
                         continue;
@@ -2139,7 +2182,9 @@ private:
                         if (tid == 0) {
                             begun_ = begin;
                             balance_whole_step_ = overlapped;
-                            kicked_ahead_ = step_ring && !begin;  // (a failed check: no begin pass took the kick)
+                            // (a failed check: no begin pass took the kick and the seed)
+                            kicked_ahead_ = step_kick_next && !begin;
+                            seeded_ahead_ = step_seeds_next && !begin;
                         }
                         if (prof) profile_.thread_wait[tid] += waited;
                         break;
@@ -2151,7 +2196,7 @@ private:
                     }
                     step_seeded = true;
                     step_ahead = false;
-                    step_kicked = false;  // the next step's begin pass ran (begin_chunk)
+                    step_kicked = step_found_seed = false;  // the next step's begin pass ran (begin_chunk)
                     step_check = check_step(first_step + s + 1);
                     step_begin_next = s + 1 < more;
                 }
@@ -2544,6 +2589,8 @@ private:
     /// The velocities carry the next begin pass's kick already (the last step was a ring step):
     /// that begin pass only drifts.
     bool kicked_ahead_ = false;
+    bool kick_next_ = false;  ///< one thread: this step's end pass gives the next one's begin kick
+    bool seeded_ahead_ = false;  ///< the end pass of the step before set F = m g, T = 0 (with its kick)
     unsigned position_slot_ = 0;  ///< CheckSums::positions slot of the current positions' sums
     /// The near list (SimulationOptions::near_pair_gap, decide_near): how this force pass's
     /// touch test runs, the near pairs (increasing indices into the pair list), the relative
