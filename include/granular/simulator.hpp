@@ -56,6 +56,13 @@ struct SimulationOptions {
     /// check step (NaN, escape, that step's largest overlap, kinetic energy against the last
     /// check). On one thread a step without checks runs the next step's begin pass block by
     /// block inside its force pass (docs/performance.md); the trajectory does not depend on it.
+    /// A check that fails in a step that another step of the same run() was to follow (with
+    /// velocity Verlet) leaves that step's positions, step count and message, but velocities
+    /// and spins that already carry the next step's half kick with the failing step's forces
+    /// (v + dt/2 F/m, w + dt/2 T/I: its end pass gave it), and, unless the forces were in the
+    /// ring (ring_forces_min_particles), the force arrays set to the next evaluation's seed
+    /// F = m g, T = 0. A single step() leaves the step's own state. restore() and refresh()
+    /// take the particle arrays as they are.
     int check_every = 1;
     double time_step_safety = 50.0;     ///< dt must be <= t_c / this, t_c of the stiffest contact
     /// OpenMP threads for the step (1: serial). Results are bit-identical for every thread
