@@ -44,6 +44,15 @@ double total_energy(const ParticleData& p, const PairList& l, const Domain& d, d
 
 /// Two simulations in the same state bit for bit: positions, velocities, spins, forces,
 /// pair and wall springs.
+/// Does the OpenMP team of a run on `threads` threads get them all (one chunk per thread)?
+bool full_team(int threads) {
+#ifdef _OPENMP
+    return omp_get_thread_limit() >= threads;
+#else
+    return threads == 1;
+#endif
+}
+
 template <class Sim>
 void check_same_state(const Sim& a, const Sim& b) {
     CHECK(a.particles().x == b.particles().x);
@@ -867,12 +876,7 @@ TEST_CASE("a fault between two rebuilds of a threaded run is reported at its own
     CHECK(a.step_count() > 1000);  // well into the run, after many steps without a rebuild
     // the failing step's end pass had given the next step's half kick and seed (with a full
     // team: one chunk per thread; a smaller team's end pass leaves the velocities as they are)
-#ifdef _OPENMP
-    const bool full_team = omp_get_thread_limit() >= 2;
-#else
-    const bool full_team = false;
-#endif
-    if (full_team) CHECK(check_fault_kicked_ahead(a, b, testing::settling_dt, true) > b.particles().size() / 2);
+    if (full_team(2)) CHECK(check_fault_kicked_ahead(a, b, testing::settling_dt, true) > b.particles().size() / 2);
     else check_same_state(a, b);
     // run() went on from step to step inside the parallel region (the barrier between them)
     CHECK(a.profile().begin_wait > 0.0);
@@ -1097,15 +1101,11 @@ TEST_CASE("a fault in a run with the begin pass ahead is reported at its own ste
             CHECK(b.profile().ring_steps == 0);
             CHECK(in_run == stepwise);
             CHECK(a.step_count() == b.step_count());
-#ifdef _OPENMP
-            const bool full_team = omp_get_thread_limit() >= threads;
-#else
-            const bool full_team = threads == 1;
-#endif
-            const bool ringed = ring && full_team;  // threads ring only with a full team
+            const bool whole = full_team(threads);
+            const bool ringed = ring && whole;  // threads ring only with a full team
             if (ringed) CHECK(a.profile().ring_steps > 1000);  // the steps before the fault kept their forces in the ring
             else CHECK(a.profile().ring_steps == 0);
-            if (!full_team) {  // a smaller team than chunks: the end pass leaves the velocities as they are
+            if (!whole) {  // a smaller team than chunks: the end pass leaves the velocities as they are
                 check_same_state(a, b);
                 continue;
             }

@@ -509,7 +509,7 @@ private:
     }
     /// Where a pass's forces live and whether its begin pass kicks: a ring step's forces in
     /// the chunks' rings; after a ring step the velocities carry the begin pass's kick.
-    /// kick_next: the end pass gives the next step's begin kick (a ring step's always does)
+    /// kick_next: the end pass gives the next step's begin kick (set in every ring step's mode)
     /// and, outside a ring step, sets the next force evaluation's seed F = m g, T = 0 in the
     /// particle arrays; seeded: the begin pass finds that seed there (it sets a ring's).
     struct ForceMode {
@@ -1549,7 +1549,7 @@ private:
         if constexpr (fused_begin) {  // the end pass is fused where the begin pass is
             // on a ring step, in runs of consecutive slots, each kicked twice
             ForceRing* ring = mode.ring && e > b ? &scratch_[chunk_of(b)].ring : nullptr;  // a block is in one chunk
-            const bool kick = mode.ring || mode.kick_next;
+            const bool kick = mode.kick_next;  // (a ring step's mode has it set)
             for (std::size_t q = b; q < e;) {
                 const std::size_t r = ring != nullptr ? ring->run_end(q, e) : e;
                 if (check) {
@@ -1650,10 +1650,10 @@ private:
     /// sum adds in another order.
     static constexpr bool fused_begin = ranged_begin && PointwiseIntegrator<Integ> && PointwiseBoundary<Bound> &&
                                         PointwiseNeighbourSearch<Neighbours>;
-    /// Ring steps are compiled (ForceRing).
-    static constexpr bool rings_forces = fused_begin && begins_ahead && SplitBeginIntegrator<Integ>;
     /// The end pass may give the next step's begin kick (SplitBeginIntegrator).
     static constexpr bool kicks_ahead = fused_begin && SplitBeginIntegrator<Integ>;
+    /// Ring steps are compiled (ForceRing).
+    static constexpr bool rings_forces = kicks_ahead && begins_ahead;
     /// The fused begin pass of grains [s, f) (fused_begin); returns their largest squared
     /// displacement since the list was built (infinite without a reference).
     /// On a ring step, the body forces go to the ring (in runs of consecutive slots); after a
@@ -1681,19 +1681,19 @@ private:
                               : begin_run_fused<Measured, true>(s, f, dt, domain, sums, ring);
         }
         if constexpr (kicks_ahead) {
-            if (kicked && mode.seeded) {  // the end pass kicked and seeded: only the drift is left
-                if (near_list_enabled())
-                    return begin_run_fused<Measured, false, true, false>(s, f, dt, domain, sums, nullptr);
-                return begin_run_fused<Measured, false, false, false>(s, f, dt, domain, sums, nullptr);
-            }
+            // the end pass kicked and seeded: only the drift is left
+            if (kicked && mode.seeded) return begin_run_measuring<Measured, false, false>(s, f, dt, domain, sums);
             if (kicked) return begin_run_fused<Measured, false>(s, f, dt, domain, sums, nullptr);
         }
-        // the near list's travel is measured where it may be used: it cost 10-15 us of a
-        // ~270 us step in the begin pass at 9 167 grains (Zen 3 VM), in this loop or in loops
-        // of their own alike (docs/performance.md)
-        if (near_list_enabled())
-            return begin_run_fused<Measured, true, true>(s, f, dt, domain, sums, nullptr);
-        return begin_run_fused<Measured, true>(s, f, dt, domain, sums, nullptr);
+        return begin_run_measuring<Measured, true, true>(s, f, dt, domain, sums);
+    }
+    /// Grains [s, f) outside a ring, with the near list's travel measured where it may be used:
+    /// it cost 10-15 us of a ~270 us step in the begin pass at 9 167 grains (Zen 3 VM), in this
+    /// loop or in loops of their own alike (docs/performance.md).
+    template <bool Measured, bool Kick, bool Seed>
+    double begin_run_measuring(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
+        if (near_list_enabled()) return begin_run_fused<Measured, Kick, true, Seed>(s, f, dt, domain, sums, nullptr);
+        return begin_run_fused<Measured, Kick, false, Seed>(s, f, dt, domain, sums, nullptr);
     }
     /// Grains [s, f): Kick, the whole begin_particle, else only its drift; with a ring, the
     /// body forces into it (their slots consecutive). Motion: the displacements' range per
