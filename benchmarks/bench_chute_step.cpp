@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
                    "(SimulationOptions::ring_forces_min_particles)")
         ->check(CLI::Range(std::size_t{0}, std::size_t{1000000000000}));
     app.add_option("--near-gap", near_gap,
-                   "one thread: the near list's gap [D] (SimulationOptions::near_pair_gap; 0: touch test over the "
+                   "the near list's gap [D] (SimulationOptions::near_pair_gap; 0: touch test over the "
                    "whole Verlet list every step)")
         ->check(CLI::Range(0.0, 1.0));
     app.add_flag("--profile", profile, "time the phases of the step and print where the time goes");

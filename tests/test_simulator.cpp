@@ -390,12 +390,15 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
 TEST_CASE("the near list gives the full touch test's trajectory", "[determinism][near]") {
     // The shared flowing state on one thread, with the near list (the default gap) and without
     // (gap 0): the same bits, checks every step and never (then the next begin pass runs in the
-    // end pass). On two threads the near list is off.
-    const auto run = [](double gap, int check_every, int threads = 1) {
+    // end pass). On two threads likewise, and the same bits as one thread.
+    const auto run = [](double gap, int check_every, int threads = 1,
+                        std::size_t ahead_min = SimulationOptions{}.begin_ahead_min_particles) {
         auto setup = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
         SimulationOptions o;
         o.time_step = 2e-5;
         o.threads = threads;
+        o.begin_ahead_min_particles = ahead_min;
+        o.ring_forces_min_particles = ahead_min;
         o.check_every = check_every;
         o.near_pair_gap = gap;
         o.profile = true;
@@ -424,8 +427,34 @@ TEST_CASE("the near list gives the full touch test's trajectory", "[determinism]
         CHECK((near.pairs().history() == full.pairs().history()));
         CHECK((near.wall_history() == full.wall_history()));
     }
-    const auto threaded = run(SimulationOptions{}.near_pair_gap, 1, 2);
-    CHECK(threaded.profile().near_steps == 0);
+    // two threads: each chunk builds its segment in the first step of a run, then the end
+    // passes' bound on the next drift decides (twice the largest drift: builds more often);
+    // one thread with every step after the first beginning ahead in its sweep (and its forces
+    // in the ring) likewise
+    for (const int check_every : {1, 0, 7}) {
+        for (const int threads : {2, 1}) {
+            INFO(threads << " threads, checks every " << check_every << " steps");
+            const std::size_t ahead_min = threads == 1 ? 0 : SimulationOptions{}.begin_ahead_min_particles;
+            const auto full = run(0.0, check_every, threads, ahead_min);
+            const auto near = run(SimulationOptions{}.near_pair_gap, check_every, threads, ahead_min);
+            const auto serial = run(0.0, check_every, 1);
+            if (threads == 1 && check_every == 1) CHECK(near.profile().begun_ahead > 250);
+            CHECK(full.profile().near_steps == 0);
+            CHECK(near.profile().near_builds > near.neighbours().rebuild_count());
+            CHECK(near.profile().near_steps > 150);
+            CHECK(near.profile().near_steps + near.profile().near_builds == 301);
+            CHECK(near.neighbours().rebuild_count() == full.neighbours().rebuild_count());
+            for (const auto* other : {&full, &serial}) {
+                CHECK((near.particles().x == other->particles().x));
+                CHECK((near.particles().z == other->particles().z));
+                CHECK((near.particles().vx == other->particles().vx));
+                CHECK((near.particles().wy == other->particles().wy));
+                CHECK((near.particles().fz == other->particles().fz));
+                CHECK((near.pairs().history() == other->pairs().history()));
+                CHECK((near.wall_history() == other->wall_history()));
+            }
+        }
+    }
 }
 
 namespace {
@@ -517,6 +546,61 @@ TEST_CASE("the near list counts every step's travel, to the step", "[near]") {
     CHECK(listed_steps > 28);  // the near list was in use
     }
     CHECK(cases == 84);
+}
+
+TEST_CASE("the near list bounds the travel of steps that begin ahead, to the step", "[near][threads]") {
+    // As above, where the near list takes the end pass's bound on the next drift instead of
+    // the begin pass's measure: on two threads (between the steps of one run), and on one
+    // thread in steps that begin ahead in their sweep (with and without the force ring).
+    // Grains close head-on at 30-450 sqrt(gD) from just beyond the gap, each run of 12 steps
+    // in one call (the steps after the first use the near list while the bounds allow). A
+    // contact found one step late changes the trajectory: the same bits as the full test, and
+    // as one thread without the near list, with every speed. The symmetric approach makes the
+    // bound tight: each grain moves half the relative travel.
+    struct Setup {
+        int threads;
+        std::size_t ahead_min, ring_min;
+    };
+    const SimulationOptions defaults;
+    for (const Setup setup : {Setup{2, defaults.begin_ahead_min_particles, defaults.ring_forces_min_particles},
+                              Setup{1, 0, defaults.ring_forces_min_particles}, Setup{1, 0, 0}}) {
+    INFO(setup.threads << " threads, ahead from " << setup.ahead_min << " grains, ring from " << setup.ring_min);
+    const double r = 0.5, m = sphere_mass(r, 6.0 / std::numbers::pi);
+    std::size_t listed_steps = 0, cases = 0, ahead_steps = 0;
+    for (const int check_every : {1, 0, 3})
+        for (const double speed : {30.0, 47.0, 60.0, 95.0, 150.0, 220.0, 450.0})
+            for (const double start : {0.0031, 0.0035, 0.0047, 0.0059}) {
+                const auto make = [&](double gap, int threads) {
+                    ParticleData p;
+                    p.add(1, r, m, {5.0, 5.0, 5.0}, {0.5 * speed, 0.0, 0.0});
+                    p.add(2, r, m, {5.0 + 1.0 + start, 5.0, 5.0}, {-0.5 * speed, 0.0, 0.0});
+                    p.add(3, r, m, {2.0, 8.0, 8.0}, {0.0, 3.0, 0.0});
+                    p.add(4, r, m, {8.0, 2.0, 2.0}, {0.0, 0.0, 1.0});
+                    SimulationOptions o{2e-5, check_every};
+                    o.max_overlap_fraction = 1.0;
+                    o.threads = threads;
+                    o.begin_ahead_min_particles = setup.ahead_min;
+                    o.ring_forces_min_particles = setup.ring_min;
+                    return near_test_box(p, gap, 0.4, o);
+                };
+                auto near = make(0.003, setup.threads), full = make(0.0, setup.threads), serial = make(0.0, 1);
+                near.run(12);
+                full.run(12);
+                serial.run(12);
+                INFO("checks every " << check_every << " steps, relative speed " << speed << ", start " << start);
+                CHECK(full.contact_count() == 1);  // they touch within the run
+                CHECK(near.contact_count() == 1);
+                CHECK(near.particles().x == full.particles().x);
+                CHECK(near.particles().vx == full.particles().vx);
+                CHECK(near.particles().x == serial.particles().x);
+                ++cases;
+                listed_steps += near.profile().near_steps;
+                ahead_steps += near.profile().begun_ahead;
+            }
+    CHECK(cases == 84);
+    CHECK(listed_steps > 84);  // the near list was in use
+    CHECK(ahead_steps > 84);   // in steps that began ahead
+    }
 }
 
 TEST_CASE("the near list's gap is validated", "[near][validation]") {

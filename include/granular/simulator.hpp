@@ -104,17 +104,21 @@ struct SimulationOptions {
     /// and the message are those of single steps). Measured on the Intel VM
     /// (docs/performance.md).
     std::size_t ring_forces_min_particles = 16384;
-    /// Near list [D] (one thread; 0: off): the touch test runs over the Verlet list's pairs
-    /// closer than this from surface to surface at the near list's build only, until the
-    /// grains may have closed that gap. Each begin pass measures the range of the grains'
+    /// Near list [D] (0: off): the touch test runs over the Verlet list's pairs closer than
+    /// this from surface to surface at the near list's build only, until the grains may have
+    /// closed that gap. On one thread, each begin pass measures the range of the grains'
     /// displacements per axis; the gap of any pair changes in a step by at most the length of
     /// that range (the distance is invariant under a common shift, and 1-Lipschitz in each
     /// grain's displacement), so a pair left out cannot touch before these lengths add up to
     /// the gap; then, and at every rebuild of the Verlet list, the near list is built again.
+    /// A step that begins ahead in its sweep (begin_ahead_min_particles), and every step after
+    /// the first of a run on threads (each chunk with its own segment of the near list), takes
+    /// instead the end pass's bound on its drift: twice the largest drift, plus its rounding.
     /// The same flags as the full test, so the same trajectory. Like the Verlet list, it
     /// needs neighbours().invalidate() after particles are moved by hand. Measured on the Zen 3
     /// VM at 9 167 grains: rebuilt every ~12 steps, 1.04-1.05x the one-thread step (medians
-    /// of paired runs; docs/performance.md).
+    /// of paired runs); on two threads rebuilt every ~7 steps, 1.065x the two-thread step
+    /// (docs/performance.md).
     double near_pair_gap = 0.003;
 };
 
@@ -514,6 +518,9 @@ private:
     /// particle arrays; seeded: the begin pass finds that seed there (it sets a ring's).
     struct ForceMode {
         bool ring = false, kicked = false, kick_next = false, seeded = false;
+        /// the begin pass runs ahead in its force sweep (begin_blocks_ahead): the near list
+        /// bounded its travel before it (decide_near), so it does not measure it
+        bool ahead = false;
     };
     /// The one-thread force pass's mode (its flags are members; threads keep theirs per step).
     [[nodiscard]] ForceMode serial_mode() const noexcept {
@@ -751,61 +758,120 @@ private:
 #endif
 
     /// Pass 1 of the pair loop: touching[k] = 1 when pair k overlaps (touch_test.hpp, which says
-    /// why a separate pass; in AVX2 lanes where the target has them).
-    /// With the near list (decide_near): over its pairs only, or building it.
+    /// why a separate pass; in AVX2 lanes where the target has them). Pairs [begin, end) of
+    /// chunk c, with the near list (decide_near): over its pairs only, or building it.
     template <unsigned Periodic>
-    void mark_touching(const PairView& v, std::size_t begin, std::size_t end) noexcept {
-        if (near_mode_ == NearMode::listed) {
-            const std::uint32_t* near = near_.data();
-            const std::uint32_t* from = std::lower_bound(near, near + near_count_, begin);
-            const std::uint32_t* to = std::lower_bound(from, near + near_count_, end);
+    void mark_touching(const PairView& v, std::size_t begin, std::size_t end, std::size_t c) noexcept {
+        ChunkScratch& s = scratch_[c];
+        std::uint32_t* near = near_.data() + (s.near_mode == NearMode::all ? 0 : pair_chunk_[c]);
+        if (s.near_mode == NearMode::listed) {
+            const std::uint32_t* from = std::lower_bound(near, near + s.near_count, begin);
+            const std::uint32_t* to = std::lower_bound(from, static_cast<const std::uint32_t*>(near + s.near_count), end);
             mark_touching_listed_pairs<Periodic>(v, from, static_cast<std::size_t>(to - from), touching_.data());
-        } else if (near_mode_ == NearMode::build && begin == near_built_to_) {
-            near_count_ += mark_touching_and_near<Periodic>(v, begin, end, options_.near_pair_gap, touching_.data(),
-                                                            near_.data() + near_count_);
-            near_built_to_ = end;
+        } else if (s.near_mode == NearMode::build && begin == s.near_built_to) {
+            s.near_count += mark_touching_and_near<Periodic>(v, begin, end, options_.near_pair_gap, touching_.data(),
+                                                             near + s.near_count);
+            s.near_built_to = end;
         } else {
-            if (near_mode_ == NearMode::build) near_valid_ = false;  // ranges not in a row: no list
+            if (s.near_mode == NearMode::build) s.near_valid = false;  // ranges not in a row: no list
             granular::mark_touching<Periodic>(v, begin, end, touching_.data());
         }
     }
-    /// The near list may run: a gap, one thread (the begin pass measures its travel then).
-    [[nodiscard]] bool near_list_enabled() const noexcept { return options_.near_pair_gap > 0.0 && options_.threads == 1; }
-    /// Before a force pass: how its touch test runs. Over the near list when one thread runs
-    /// the step with its begin pass done (not ahead), the Verlet list was kept, the near list
-    /// is valid and that begin pass measured its displacements, and all the steps' relative
-    /// travel since the near list's build stays below near_pair_gap (less a margin of 1e-10 D
-    /// for the rounding of the distances); else the whole list, building the near list where
-    /// one thread runs the step.
+    /// The near list may run: a gap; on threads, steps whose next drift the step before bounds
+    /// (threads_begin_ahead: the end pass measures it).
+    [[nodiscard]] bool near_list_enabled() const noexcept {
+        return options_.near_pair_gap > 0.0 && (options_.threads == 1 || threads_begin_ahead());
+    }
+    /// Chunk c's next touch test builds its segment of the near list (decide_near).
+    void start_near_build(std::size_t c) noexcept {
+        ChunkScratch& s = scratch_[c];
+        s.near_mode = NearMode::build;
+        s.near_count = 0;
+        s.near_built_to = pair_chunk_[c];
+        s.near_travel = 0.0;
+        s.near_valid = true;
+        if (c == 0 && options_.profile) ++profile_.near_builds;  // (chunk 0's, by thread 0)
+    }
+    /// Before a force pass: how its touch test runs.
+    /// One thread: over the near list when the Verlet list was kept, the near list is valid,
+    /// and all the steps' relative travel since its build stays below near_pair_gap (less a
+    /// margin of 1e-10 D for the rounding of the distances); else over the whole list,
+    /// building the near list. A step whose begin pass is done adds the travel that pass
+    /// measured; a step that begins ahead in its sweep adds the last end pass's bound on it
+    /// (near_next_travel_; a step that did neither builds).
+    /// Threads: each chunk builds its segment of the near list in the first step of a parallel
+    /// region; the steps after it decide between two steps (decide_near_next).
     void decide_near(bool rebuilt) {
-        near_mode_ = NearMode::all;
+        for (ChunkScratch& s : scratch_) s.near_mode = NearMode::all;
         if constexpr (fused_begin) {
             const double gap = options_.near_pair_gap;
-            if (!near_list_enabled() || begin_ahead_ || scratch_.empty() || chunk_.size() != 2) {
-                near_valid_ = false;
+            const bool threads = chunk_.size() != 2;
+            const double ahead_travel = std::exchange(near_next_travel_, std::numeric_limits<double>::infinity());
+            if (!near_list_enabled() || scratch_.empty()) {
+                for (ChunkScratch& s : scratch_) s.near_valid = false;
                 return;
             }
-            PositionSums& m = scratch_[0].checks.positions[position_slot_];
+            near_.resize(pairs_.size());
+            if (threads) {
+                for (std::size_t c = 0; c + 1 < chunk_.size(); ++c) start_near_build(c);
+                return;
+            }
+            ChunkScratch& s = scratch_[0];
+            if (begin_ahead_) {  // this step's drift is still to come: the last pass bounded it
+                if (!rebuilt && s.near_valid && s.near_built_to == pairs_.size()) {
+                    s.near_travel += ahead_travel;
+                    if (s.near_travel + 1e-10 < gap) {
+                        s.near_mode = NearMode::listed;
+                        if (options_.profile) ++profile_.near_steps;
+                        return;
+                    }
+                }
+                start_near_build(0);
+                return;
+            }
+            PositionSums& m = s.checks.positions[position_slot_];
             const bool measured = m.motion_known && !m.motion_missing;
             m.motion_known = false;  // one step's travel, counted once
             // the last pass built it over the whole list, range after range
-            if (!rebuilt && near_valid_ && measured && near_built_to_ == pairs_.size()) {
+            if (!rebuilt && s.near_valid && measured && s.near_built_to == pairs_.size()) {
                 double range2 = 0.0;
                 for (std::size_t a = 0; a < 3; ++a) range2 += (m.motion_hi[a] - m.motion_lo[a]) * (m.motion_hi[a] - m.motion_lo[a]);
-                near_travel_ += std::sqrt(range2) * (1.0 + 1e-9);
-                if (near_travel_ + 1e-10 < gap) {
-                    near_mode_ = NearMode::listed;
+                s.near_travel += std::sqrt(range2) * (1.0 + 1e-9);
+                if (s.near_travel + 1e-10 < gap) {
+                    s.near_mode = NearMode::listed;
                     if (options_.profile) ++profile_.near_steps;
                     return;
                 }
             }
-            near_.resize(pairs_.size());
-            near_mode_ = NearMode::build;
-            near_count_ = near_built_to_ = 0;
-            near_travel_ = 0.0;
-            near_valid_ = true;
-            if (options_.profile) ++profile_.near_builds;
+            start_near_build(0);
         }
+    }
+    /// Threads, between two steps of a parallel region, by chunk c's thread: how the chunk's
+    /// touch test runs in the next step, from `travel`, a bound on that step's relative travel
+    /// of any two grains [D] (next_relative_travel). Over the near list while the bounds added
+    /// up since the segment's whole build stay below near_pair_gap (less 1e-10 D, as on one
+    /// thread), else over the whole list, building the segment again.
+    void decide_near_next(std::size_t c, double travel) noexcept {
+        ChunkScratch& s = scratch_[c];
+        const bool whole = s.near_mode != NearMode::all && s.near_valid && s.near_built_to == pair_chunk_[c + 1];
+        if (whole) {
+            s.near_travel += travel;
+            if (s.near_travel + 1e-10 < options_.near_pair_gap) {
+                s.near_mode = NearMode::listed;
+                if (c == 0 && options_.profile) ++profile_.near_steps;
+                return;
+            }
+        }
+        start_near_build(c);
+    }
+    /// Threads: a bound on the next step's relative travel of any two grains [D], from the
+    /// largest squared next drift `next2` of every chunk's end pass (next_drift2) and the
+    /// extent of the positions it starts from (PositionSums::extent): twice the largest drift,
+    /// with the rounding of the drift's addition at coordinates up to that extent (2^-53 of it
+    /// per axis and grain) and of the bound (1e-9 of it).
+    static double next_relative_travel(double next2, double extent) noexcept {
+        const double drift = std::sqrt(next2);
+        return 2.0 * drift * (1.0 + 1e-9) + std::ldexp(extent + drift, -50);
     }
     /// The first k in [k, end) with a[k] or b[k] non-zero (end if none): 8 flags per test.
     static std::size_t next_flagged(const std::uint8_t* a, const std::uint8_t* b, std::size_t k,
@@ -865,6 +931,7 @@ private:
         /// (known: a block measured them; missing: a block did not)
         std::array<double, 3> motion_lo{}, motion_hi{};
         bool motion_known = false, motion_missing = false;
+        double extent = 0.0;  ///< the fused begin pass: largest |coordinate| of a centre [D]
     };
     struct CheckSums {
         double finite = 0.0, kinetic = 0.0;  ///< end pass: sum of w (finiteness), 2 x kinetic energy
@@ -966,6 +1033,9 @@ private:
         if (options_.sort_every > 0 && next % options_.sort_every == 0 && next != last_sort_step_) return false;
         return wall_lists_current_;
     }
+    /// How a force pass's touch test runs over a chunk's pairs (decide_near): the whole list,
+    /// the whole list while building the near list, or the near list only.
+    enum class NearMode : std::uint8_t { all, build, listed };
     /// Per chunk of particles: the records of the threaded pass and the chunk's reductions;
     /// aligned to cache lines so that threads never write to the same line.
     struct alignas(64) ChunkScratch {
@@ -998,6 +1068,15 @@ private:
         double pair_busy = 0.0;
         double progress_wait = 0.0;  ///< seconds its thread waited for other chunks' begin pass or pair phase
         double model = 0.0;  ///< model cost of this chunk when built
+        /// The near list's segment of this chunk (decide_near): how its next touch test runs;
+        /// its near pairs at near_[pair_chunk_[c], + near_count), increasing; the pair its
+        /// build has reached (a build runs range after range from the chunk's first pair);
+        /// whether the build is whole; the relative travel [D] since the build; and whether
+        /// the build was this force pass's (its step's drift came before it).
+        NearMode near_mode = NearMode::all;
+        std::size_t near_count = 0, near_built_to = 0;
+        bool near_valid = false, near_fresh = false;
+        double near_travel = 0.0;
     };
 
     /// Chunks of whole rows, each with its thread's share of the work (rebalance_shares): a
@@ -1177,7 +1256,7 @@ private:
     template <unsigned Periodic, bool Buffered, bool Ring = false>
     void pair_rows(const PairView& v, std::size_t kb, std::size_t ke, std::size_t e, ChunkScratch& s,
                    std::size_t c) noexcept {
-        mark_touching<Periodic>(v, kb, ke);
+        mark_touching<Periodic>(v, kb, ke, c);
         const std::size_t now = count_touching(kb, ke);
         // room for every spring written here (grows rarely: the buffers are kept)
         if (s.spring_written + now > s.next_springs.size())
@@ -1476,6 +1555,7 @@ private:
     /// `sums`, its largest squared displacement into `max2`, its frame sample into `frame`.
     void begin_blocks_ahead(std::size_t from, std::size_t to, double dt, const Domain& domain, PositionSums& sums,
                             double& max2, FrameSample& frame, ForceMode mode) noexcept {
+        mode.ahead = true;
         for (std::size_t q = from; q < to; q += block_size) {
             const std::size_t e = std::min(to, q + block_size);
             begin_block(q, e, dt, domain, sums, false, &max2, mode);
@@ -1682,17 +1762,20 @@ private:
         }
         if constexpr (kicks_ahead) {
             // the end pass kicked and seeded: only the drift is left
-            if (kicked && mode.seeded) return begin_run_measuring<Measured, false, false>(s, f, dt, domain, sums);
+            if (kicked && mode.seeded) return begin_run_measuring<Measured, false, false>(s, f, dt, domain, sums, mode);
             if (kicked) return begin_run_fused<Measured, false>(s, f, dt, domain, sums, nullptr);
         }
-        return begin_run_measuring<Measured, true, true>(s, f, dt, domain, sums);
+        return begin_run_measuring<Measured, true, true>(s, f, dt, domain, sums, mode);
     }
     /// Grains [s, f) outside a ring, with the near list's travel measured where it may be used:
     /// it cost 10-15 us of a ~270 us step in the begin pass at 9 167 grains (Zen 3 VM), in this
     /// loop or in loops of their own alike (docs/performance.md).
     template <bool Measured, bool Kick, bool Seed>
-    double begin_run_measuring(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums) noexcept {
-        if (near_list_enabled()) return begin_run_fused<Measured, Kick, true, Seed>(s, f, dt, domain, sums, nullptr);
+    double begin_run_measuring(std::size_t s, std::size_t f, double dt, const Domain& domain, PositionSums& sums,
+                               ForceMode mode) noexcept {
+        // (threads, and a begin pass ahead in its sweep, take the end pass's bound instead)
+        if (near_list_enabled() && options_.threads == 1 && !mode.ahead)
+            return begin_run_fused<Measured, Kick, true, Seed>(s, f, dt, domain, sums, nullptr);
         return begin_run_fused<Measured, Kick, false, Seed>(s, f, dt, domain, sums, nullptr);
     }
     /// Grains [s, f): Kick, the whole begin_particle, else only its drift; with a ring, the
@@ -1742,6 +1825,8 @@ private:
         // for dir > 0 and at the largest for dir < 0 (the rounded product is monotonic in c)
         const auto walls = boundary_.walls();
         const std::array<double, 3> lo{lox, loy, loz}, hi{hix, hiy, hiz};
+        if (n > 0)
+            for (std::size_t a = 0; a < 3; ++a) sums.extent = std::max({sums.extent, std::abs(lo[a]), std::abs(hi[a])});
         if constexpr (Motion) {
             const std::array<double, 3> mlo{mlox, mloy, mloz}, mhi{mhix, mhiy, mhiz};
             for (std::size_t a = 0; a < 3; ++a) {
@@ -1900,6 +1985,8 @@ private:
                     begin_ahead_ = go_on && use_ahead && next_step_may_begin_ahead() &&
                                    !neighbours_.may_move_beyond_half_skin(begin_max2_, std::sqrt(drift2), begin_shift_,
                                                                           domain);
+                    // the near list's bound for that step (decide_near), from this step's positions
+                    if (begin_ahead_) near_next_travel_ = next_relative_travel(drift2, s.checks.positions[position_slot_].extent);
                 }
                 begun_ = go_on && !begin_ahead_;
                 if (begun_) {
@@ -1936,6 +2023,9 @@ private:
             // from every chunk's measures, after the barrier that ends the step
             const bool use_ahead = threads_begin_ahead();
             if (use_ahead && begun_in_.size() != C) begun_in_.resize(C);
+            // the near list (decide_near): built in the region's first step, then decided
+            // between steps from the end passes' bound on the next drift (use_ahead measures it)
+            const bool near_on = use_ahead && near_list_enabled();
             // when each thread owns one chunk (a full team), the post-pair phase needs no barrier
             // before it (settled_after_rows, tail_after_sweep, post_pair_overlapped), only the
             // pair sweeps of the chunks whose records it adds (pairs_done_)
@@ -2131,6 +2221,17 @@ private:
                             next_ahead = !neighbours_.may_move_beyond_half_skin(max2, std::sqrt(next2), begin_shift_, domain);
                         }
                     }
+                    // the near list in the next step (decide_near_next): the same bound in every
+                    // thread, from every chunk's next drift and the extent of this step's positions
+                    double near_travel = std::numeric_limits<double>::infinity();
+                    if (near_on && begin && s < more) {
+                        double next2 = 0.0, extent = 0.0;
+                        for (std::size_t c = 0; c < C; ++c) {
+                            next2 = std::max(next2, scratch_[c].next_drift2[parity]);
+                            extent = std::max(extent, scratch_[c].checks.positions[position_slot_].extent);
+                        }
+                        near_travel = next_relative_travel(next2, extent);
+                    }
                     const double t7 = wall_clock();
                     if (begin && !next_ahead) {
                         for (std::size_t c = tid; c < C; c += nt) {
@@ -2169,6 +2270,8 @@ private:
                             if (prof) ++profile_.steps;
                             ++continued;
                         }
+                        if (near_on)
+                            for (std::size_t c = tid; c < C; c += nt) decide_near_next(c, near_travel);
                         step_seeded = true;
                         step_ahead = true;
                         step_kicked = step_kick_next;  // the next step's begin pass, ahead in its sweep
@@ -2201,6 +2304,8 @@ private:
                         continue_in_region(domain);
                         ++continued;
                     }
+                    if (near_on)
+                        for (std::size_t c = tid; c < C; c += nt) decide_near_next(c, near_travel);
                     step_seeded = true;
                     step_ahead = false;
                     step_kicked = step_found_seed = false;  // the next step's begin pass ran (begin_chunk)
@@ -2347,6 +2452,7 @@ private:
         s.motion_lo.fill(std::numeric_limits<double>::infinity());
         s.motion_hi.fill(-std::numeric_limits<double>::infinity());
         s.motion_known = s.motion_missing = false;
+        s.extent = 0.0;
         s.closest.assign(boundary_.walls().size(), std::numeric_limits<double>::infinity());
     }
     void reset_velocity_sums(CheckSums& s) const noexcept { s.finite = s.kinetic = 0.0; }
@@ -2599,15 +2705,12 @@ private:
     bool kick_next_ = false;  ///< one thread: this step's end pass gives the next one's begin kick
     bool seeded_ahead_ = false;  ///< the end pass of the step before set F = m g, T = 0 (with its kick)
     unsigned position_slot_ = 0;  ///< CheckSums::positions slot of the current positions' sums
-    /// The near list (SimulationOptions::near_pair_gap, decide_near): how this force pass's
-    /// touch test runs, the near pairs (increasing indices into the pair list), the relative
-    /// travel since its build [D], and whether it holds.
-    enum class NearMode : std::uint8_t { all, build, listed };
-    NearMode near_mode_ = NearMode::all;
+    /// The near list (SimulationOptions::near_pair_gap, decide_near): the near pairs of every
+    /// chunk, each in its segment of the pair list's length (ChunkScratch::near_count).
     std::vector<std::uint32_t> near_;
-    std::size_t near_count_ = 0, near_built_to_ = 0;
-    double near_travel_ = 0.0;
-    bool near_valid_ = false;
+    /// One thread: a bound on the relative travel of the next step's drift [D] when that step
+    /// begins ahead in its sweep (next_relative_travel; decide_near takes it), else infinite.
+    double near_next_travel_ = std::numeric_limits<double>::infinity();
     double shortest_tc_ = 0.0;
 };
 
