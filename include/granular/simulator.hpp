@@ -777,10 +777,11 @@ private:
             granular::mark_touching<Periodic>(v, begin, end, touching_.data());
         }
     }
-    /// The near list may run: a gap; on threads, steps whose next drift the step before bounds
-    /// (threads_begin_ahead: the end pass measures it).
+    /// The near list may run: fused passes (they measure the travel and the positions' extent),
+    /// a gap; on threads, steps whose next drift the step before bounds (threads_begin_ahead:
+    /// the end pass measures it).
     [[nodiscard]] bool near_list_enabled() const noexcept {
-        return options_.near_pair_gap > 0.0 && (options_.threads == 1 || threads_begin_ahead());
+        return fused_begin && options_.near_pair_gap > 0.0 && (options_.threads == 1 || threads_begin_ahead());
     }
     /// Chunk c's next touch test builds its segment of the near list (decide_near).
     void start_near_build(std::size_t c) noexcept {
@@ -1071,11 +1072,10 @@ private:
         /// The near list's segment of this chunk (decide_near): how its next touch test runs;
         /// its near pairs at near_[pair_chunk_[c], + near_count), increasing; the pair its
         /// build has reached (a build runs range after range from the chunk's first pair);
-        /// whether the build is whole; the relative travel [D] since the build; and whether
-        /// the build was this force pass's (its step's drift came before it).
+        /// whether the build holds (its ranges came in a row); the relative travel [D] since it.
         NearMode near_mode = NearMode::all;
         std::size_t near_count = 0, near_built_to = 0;
-        bool near_valid = false, near_fresh = false;
+        bool near_valid = false;
         double near_travel = 0.0;
     };
 
