@@ -432,12 +432,12 @@ TEST_CASE("the near list gives the full touch test's trajectory", "[determinism]
     // one thread with every step after the first beginning ahead in its sweep (and its forces
     // in the ring) likewise
     for (const int check_every : {1, 0, 7}) {
+        const auto serial = run(0.0, check_every, 1);
         for (const int threads : {2, 1}) {
             INFO(threads << " threads, checks every " << check_every << " steps");
             const std::size_t ahead_min = threads == 1 ? 0 : SimulationOptions{}.begin_ahead_min_particles;
             const auto full = run(0.0, check_every, threads, ahead_min);
             const auto near = run(SimulationOptions{}.near_pair_gap, check_every, threads, ahead_min);
-            const auto serial = run(0.0, check_every, 1);
             if (threads == 1 && check_every == 1) CHECK(near.profile().begun_ahead > 250);
             CHECK(full.profile().near_steps == 0);
             CHECK(near.profile().near_builds > near.neighbours().rebuild_count());

@@ -763,14 +763,14 @@ private:
     template <unsigned Periodic>
     void mark_touching(const PairView& v, std::size_t begin, std::size_t end, std::size_t c) noexcept {
         ChunkScratch& s = scratch_[c];
-        std::uint32_t* near = near_.data() + (s.near_mode == NearMode::all ? 0 : pair_chunk_[c]);
         if (s.near_mode == NearMode::listed) {
+            const std::uint32_t* near = near_.data() + pair_chunk_[c];
             const std::uint32_t* from = std::lower_bound(near, near + s.near_count, begin);
-            const std::uint32_t* to = std::lower_bound(from, static_cast<const std::uint32_t*>(near + s.near_count), end);
+            const std::uint32_t* to = std::lower_bound(from, near + s.near_count, end);
             mark_touching_listed_pairs<Periodic>(v, from, static_cast<std::size_t>(to - from), touching_.data());
         } else if (s.near_mode == NearMode::build && begin == s.near_built_to) {
             s.near_count += mark_touching_and_near<Periodic>(v, begin, end, options_.near_pair_gap, touching_.data(),
-                                                             near + s.near_count);
+                                                             near_.data() + pair_chunk_[c] + s.near_count);
             s.near_built_to = end;
         } else {
             if (s.near_mode == NearMode::build) s.near_valid = false;  // ranges not in a row: no list
@@ -805,7 +805,6 @@ private:
     void decide_near(bool rebuilt) {
         for (ChunkScratch& s : scratch_) s.near_mode = NearMode::all;
         if constexpr (fused_begin) {
-            const double gap = options_.near_pair_gap;
             const bool threads = chunk_.size() != 2;
             const double ahead_travel = std::exchange(near_next_travel_, std::numeric_limits<double>::infinity());
             if (!near_list_enabled() || scratch_.empty()) {
@@ -817,56 +816,43 @@ private:
                 for (std::size_t c = 0; c + 1 < chunk_.size(); ++c) start_near_build(c);
                 return;
             }
-            ChunkScratch& s = scratch_[0];
             if (begin_ahead_) {  // this step's drift is still to come: the last pass bounded it
-                if (!rebuilt && s.near_valid && s.near_built_to == pairs_.size()) {
-                    s.near_travel += ahead_travel;
-                    if (s.near_travel + 1e-10 < gap) {
-                        s.near_mode = NearMode::listed;
-                        if (options_.profile) ++profile_.near_steps;
-                        return;
-                    }
-                }
-                start_near_build(0);
+                keep_or_build_near(0, !rebuilt, ahead_travel);
                 return;
             }
-            PositionSums& m = s.checks.positions[position_slot_];
+            PositionSums& m = scratch_[0].checks.positions[position_slot_];
             const bool measured = m.motion_known && !m.motion_missing;
             m.motion_known = false;  // one step's travel, counted once
-            // the last pass built it over the whole list, range after range
-            if (!rebuilt && s.near_valid && measured && s.near_built_to == pairs_.size()) {
-                double range2 = 0.0;
-                for (std::size_t a = 0; a < 3; ++a) range2 += (m.motion_hi[a] - m.motion_lo[a]) * (m.motion_hi[a] - m.motion_lo[a]);
-                s.near_travel += std::sqrt(range2) * (1.0 + 1e-9);
-                if (s.near_travel + 1e-10 < gap) {
-                    s.near_mode = NearMode::listed;
-                    if (options_.profile) ++profile_.near_steps;
-                    return;
-                }
-            }
-            start_near_build(0);
+            double range2 = 0.0;
+            for (std::size_t a = 0; a < 3; ++a) range2 += (m.motion_hi[a] - m.motion_lo[a]) * (m.motion_hi[a] - m.motion_lo[a]);
+            keep_or_build_near(0, !rebuilt && measured, std::sqrt(range2) * (1.0 + 1e-9));
         }
     }
-    /// Threads, between two steps of a parallel region, by chunk c's thread: how the chunk's
-    /// touch test runs in the next step, from `travel`, a bound on that step's relative travel
-    /// of any two grains [D] (next_relative_travel). Over the near list while the bounds added
-    /// up since the segment's whole build stay below near_pair_gap (less 1e-10 D, as on one
-    /// thread), else over the whole list, building the segment again.
-    void decide_near_next(std::size_t c, double travel) noexcept {
+    /// Chunk c's next touch test: over its near list when the list may hold (`holds`), its
+    /// build was whole (range after range over the chunk's pairs), and the relative travel
+    /// since the build, `travel` [D] more, stays below near_pair_gap less 1e-10 D (the rounding
+    /// of the distances); else over the whole list, building the segment again.
+    void keep_or_build_near(std::size_t c, bool holds, double travel) noexcept {
         ChunkScratch& s = scratch_[c];
-        const bool whole = s.near_mode != NearMode::all && s.near_valid && s.near_built_to == pair_chunk_[c + 1];
-        if (whole) {
+        if (holds && s.near_valid && s.near_built_to == pair_chunk_[c + 1]) {
             s.near_travel += travel;
             if (s.near_travel + 1e-10 < options_.near_pair_gap) {
                 s.near_mode = NearMode::listed;
-                if (c == 0 && options_.profile) ++profile_.near_steps;
+                if (c == 0 && options_.profile) ++profile_.near_steps;  // (chunk 0's, by thread 0)
                 return;
             }
         }
         start_near_build(c);
     }
-    /// Threads: a bound on the next step's relative travel of any two grains [D], from the
-    /// largest squared next drift `next2` of every chunk's end pass (next_drift2) and the
+    /// Threads, between two steps of a parallel region, by chunk c's thread: how the chunk's
+    /// touch test runs in the next step, from `travel`, a bound on that step's relative travel
+    /// of any two grains [D] (next_relative_travel); a list the last step did not run holds no more.
+    void decide_near_next(std::size_t c, double travel) noexcept {
+        keep_or_build_near(c, scratch_[c].near_mode != NearMode::all, travel);
+    }
+    /// A bound on the next step's relative travel of any two grains [D] (threads, and one-thread
+    /// steps that begin ahead), from the largest squared next drift `next2` of the end pass
+    /// (next_drift2; every chunk's on threads) and the
     /// extent of the positions it starts from (PositionSums::extent): twice the largest drift,
     /// with the rounding of the drift's addition at coordinates up to that extent (2^-53 of it
     /// per axis and grain) and of the bound (1e-9 of it).
@@ -2024,8 +2010,9 @@ private:
             const bool use_ahead = threads_begin_ahead();
             if (use_ahead && begun_in_.size() != C) begun_in_.resize(C);
             // the near list (decide_near): built in the region's first step, then decided
-            // between steps from the end passes' bound on the next drift (use_ahead measures it)
-            const bool near_on = use_ahead && near_list_enabled();
+            // between steps from the end passes' bound on the next drift (use_ahead measures
+            // it: near_list_enabled requires it on threads)
+            const bool near_on = near_list_enabled();
             // when each thread owns one chunk (a full team), the post-pair phase needs no barrier
             // before it (settled_after_rows, tail_after_sweep, post_pair_overlapped), only the
             // pair sweeps of the chunks whose records it adds (pairs_done_)
@@ -2210,26 +2197,25 @@ private:
                     }
                     // the next step begins ahead in its sweep when no rebuild, sort or new wall
                     // list can be due (the same decision in every thread, from the same values)
+                    // the largest next drift of every chunk's end pass (bound_next), for both
                     bool next_ahead = false;
+                    double next2 = 0.0;
+                    if (begin && use_ahead && s < more)
+                        for (std::size_t c = 0; c < C; ++c) next2 = std::max(next2, scratch_[c].next_drift2[parity]);
                     if constexpr (begins_ahead) {
                         if (begin && use_ahead && s < more && step_after_may_begin_ahead(first_step + s)) {
-                            double max2 = 0.0, next2 = 0.0;
-                            for (std::size_t c = 0; c < C; ++c) {
-                                max2 = std::max(max2, scratch_[c].begin_max2[parity]);
-                                next2 = std::max(next2, scratch_[c].next_drift2[parity]);
-                            }
+                            double max2 = 0.0;
+                            for (std::size_t c = 0; c < C; ++c) max2 = std::max(max2, scratch_[c].begin_max2[parity]);
                             next_ahead = !neighbours_.may_move_beyond_half_skin(max2, std::sqrt(next2), begin_shift_, domain);
                         }
                     }
                     // the near list in the next step (decide_near_next): the same bound in every
-                    // thread, from every chunk's next drift and the extent of this step's positions
+                    // thread, from that drift and the extent of this step's positions
                     double near_travel = std::numeric_limits<double>::infinity();
                     if (near_on && begin && s < more) {
-                        double next2 = 0.0, extent = 0.0;
-                        for (std::size_t c = 0; c < C; ++c) {
-                            next2 = std::max(next2, scratch_[c].next_drift2[parity]);
+                        double extent = 0.0;
+                        for (std::size_t c = 0; c < C; ++c)
                             extent = std::max(extent, scratch_[c].checks.positions[position_slot_].extent);
-                        }
                         near_travel = next_relative_travel(next2, extent);
                     }
                     const double t7 = wall_clock();
