@@ -209,14 +209,14 @@ void check_per_grain_steps() {
     CHECK((ranged.x == grainwise.x));
     CHECK((ranged.vz == grainwise.vz));
     CHECK((ranged.wy == grainwise.wy));
-    // end: the same bits, and the bound of the next drift is what the next step moves
+    // end: the same bits, and the next drift is what the next step moves
     const double ranged_max2 = integ.end_step_drift2(ranged, dt, 0, n);
-    std::vector<double> drift2(n);
+    std::vector<Vec3> drift(n);
     double max2 = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
         integ.end_particle(c, i, dt);
-        drift2[i] = integ.next_drift2(c, i, dt);
-        max2 = std::max(max2, drift2[i]);
+        drift[i] = integ.next_drift(c, i, dt);
+        max2 = std::max(max2, norm2(drift[i]));
     }
     CHECK((ranged.vx == grainwise.vx));
     CHECK((ranged.wz == grainwise.wz));
@@ -224,10 +224,15 @@ void check_per_grain_steps() {
     const ParticleData before = grainwise;
     for (std::size_t i = 0; i < n; ++i) integ.begin_particle(c, i, dt);
     for (std::size_t i = 0; i < n; ++i) {
-        const double dx = grainwise.x[i] - before.x[i], dy = grainwise.y[i] - before.y[i],
-                     dz = grainwise.z[i] - before.z[i];
+        // per axis, to the rounding of the positions' addition (and 1e-12 of the drift)
+        const Vec3 moved{grainwise.x[i] - before.x[i], grainwise.y[i] - before.y[i], grainwise.z[i] - before.z[i]};
+        const double x = std::max({std::abs(before.x[i]), std::abs(before.y[i]), std::abs(before.z[i])});
+        const double tolerance = std::ldexp(x, -51) + 1e-12 * norm(drift[i]);
         INFO("grain " << i);
-        CHECK(dx * dx + dy * dy + dz * dz == Approx(drift2[i]).epsilon(1e-9));
+        CHECK(norm(drift[i]) > 1e-6);
+        CHECK(std::abs(moved.x - drift[i].x) <= tolerance);
+        CHECK(std::abs(moved.y - drift[i].y) <= tolerance);
+        CHECK(std::abs(moved.z - drift[i].z) <= tolerance);
     }
 }
 } // namespace
@@ -556,7 +561,11 @@ TEST_CASE("the near list bounds the travel of steps that begin ahead, to the ste
     // in one call (the steps after the first use the near list while the bounds allow). A
     // contact found one step late changes the trajectory: the same bits as the full test, and
     // as one thread without the near list, with every speed. The symmetric approach makes the
-    // bound tight: each grain moves half the relative travel.
+    // bound tight: each grain moves half the relative travel. Then again with every grain
+    // carried along by a common velocity of 127 sqrt(gD) (as the flow carries the chute's):
+    // twice the largest drift is then more than the gap in every step, so the near list holds
+    // only on the per-axis spreads of the drifts, which that velocity leaves as they were.
+    // The grains close along each axis in turn: each axis's spread counts.
     struct Setup {
         int threads;
         std::size_t ahead_min, ring_min;
@@ -566,16 +575,20 @@ TEST_CASE("the near list bounds the travel of steps that begin ahead, to the ste
                               Setup{1, 0, defaults.ring_forces_min_particles}, Setup{1, 0, 0}}) {
     INFO(setup.threads << " threads, ahead from " << setup.ahead_min << " grains, ring from " << setup.ring_min);
     const double r = 0.5, m = sphere_mass(r, 6.0 / std::numbers::pi);
+    for (const Vec3 carried : {Vec3{}, Vec3{110.0, -50.0, 40.0}}) {
+    INFO("carried at (" << carried.x << ", " << carried.y << ", " << carried.z << ")");
     std::size_t listed_steps = 0, cases = 0, ahead_steps = 0;
+    for (const Vec3 along : {Vec3{1.0, 0.0, 0.0}, Vec3{0.0, 1.0, 0.0}, Vec3{0.0, 0.0, 1.0}})
     for (const int check_every : {1, 0, 3})
         for (const double speed : {30.0, 47.0, 60.0, 95.0, 150.0, 220.0, 450.0})
             for (const double start : {0.0031, 0.0035, 0.0047, 0.0059}) {
                 const auto make = [&](double gap, int threads) {
                     ParticleData p;
-                    p.add(1, r, m, {5.0, 5.0, 5.0}, {0.5 * speed, 0.0, 0.0});
-                    p.add(2, r, m, {5.0 + 1.0 + start, 5.0, 5.0}, {-0.5 * speed, 0.0, 0.0});
-                    p.add(3, r, m, {2.0, 8.0, 8.0}, {0.0, 3.0, 0.0});
-                    p.add(4, r, m, {8.0, 2.0, 2.0}, {0.0, 0.0, 1.0});
+                    const Vec3 first{5.0, 5.0, 5.0};
+                    p.add(1, r, m, first, carried + 0.5 * speed * along);
+                    p.add(2, r, m, first + (1.0 + start) * along, carried - 0.5 * speed * along);
+                    p.add(3, r, m, {2.0, 8.0, 8.0}, carried + Vec3{0.0, 3.0, 0.0});
+                    p.add(4, r, m, {8.0, 2.0, 2.0}, carried + Vec3{0.0, 0.0, 1.0});
                     SimulationOptions o{2e-5, check_every};
                     o.max_overlap_fraction = 1.0;
                     o.threads = threads;
@@ -583,23 +596,28 @@ TEST_CASE("the near list bounds the travel of steps that begin ahead, to the ste
                     o.ring_forces_min_particles = setup.ring_min;
                     return near_test_box(p, gap, 0.4, o);
                 };
-                auto near = make(0.003, setup.threads), full = make(0.0, setup.threads), serial = make(0.0, 1);
+                auto near = make(0.003, setup.threads), full = make(0.0, setup.threads);
                 near.run(12);
                 full.run(12);
-                serial.run(12);
-                INFO("checks every " << check_every << " steps, relative speed " << speed << ", start " << start);
+                INFO("along (" << along.x << ", " << along.y << ", " << along.z << "), checks every " << check_every
+                               << " steps, relative speed " << speed << ", start " << start);
                 CHECK(full.contact_count() == 1);  // they touch within the run
                 CHECK(near.contact_count() == 1);
                 CHECK(near.particles().x == full.particles().x);
                 CHECK(near.particles().vx == full.particles().vx);
-                CHECK(near.particles().x == serial.particles().x);
+                if (setup.threads > 1) {  // (on one thread, `full` is that run)
+                    auto serial = make(0.0, 1);
+                    serial.run(12);
+                    CHECK(near.particles().x == serial.particles().x);
+                }
                 ++cases;
                 listed_steps += near.profile().near_steps;
                 ahead_steps += near.profile().begun_ahead;
             }
-    CHECK(cases == 84);
-    CHECK(listed_steps > 84);  // the near list was in use
-    CHECK(ahead_steps > 84);   // in steps that began ahead
+    CHECK(cases == 252);
+    CHECK(listed_steps > 252);  // the near list was in use
+    CHECK(ahead_steps > 252);   // in steps that began ahead
+    }
     }
 }
 

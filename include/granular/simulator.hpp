@@ -850,15 +850,36 @@ private:
     void decide_near_next(std::size_t c, double travel) noexcept {
         keep_or_build_near(c, scratch_[c].near_mode != NearMode::all, travel);
     }
+    /// What an end pass measures of the next begin pass's drift (next_drift): the largest
+    /// square [D^2] and, per axis, the smallest and largest component [D] (`ranged`: every
+    /// grain's went in; the ranged integrators' end_step_drift2 gives the square only).
+    struct NextDriftBound {
+        static constexpr double inf_ = std::numeric_limits<double>::infinity();
+        double max2 = 0.0;
+        std::array<double, 3> lo{inf_, inf_, inf_}, hi{-inf_, -inf_, -inf_};
+        bool ranged = true;
+        void merge(const NextDriftBound& o) noexcept {
+            max2 = std::max(max2, o.max2);
+            for (std::size_t a = 0; a < 3; ++a) {
+                lo[a] = std::min(lo[a], o.lo[a]);
+                hi[a] = std::max(hi[a], o.hi[a]);
+            }
+            ranged = ranged && o.ranged;
+        }
+    };
     /// A bound on the next step's relative travel of any two grains [D] (threads, and one-thread
-    /// steps that begin ahead), from the largest squared next drift `next2` of the end pass
-    /// (next_drift2; every chunk's on threads) and the
-    /// extent of the positions it starts from (PositionSums::extent): twice the largest drift,
-    /// with the rounding of the drift's addition at coordinates up to that extent (2^-53 of it
-    /// per axis and grain) and of the bound (1e-9 of it).
-    static double next_relative_travel(double next2, double extent) noexcept {
-        const double drift = std::sqrt(next2);
-        return 2.0 * drift * (1.0 + 1e-9) + std::ldexp(extent + drift, -50);
+    /// steps that begin ahead), from the end pass's bound of the next drift (every chunk's on
+    /// threads) and the extent of the positions it starts from (PositionSums::extent): the
+    /// smaller of twice the largest drift and the norm of the per-axis spreads of the drifts
+    /// (|d_i - d_j| per axis is at most hi - lo), with the rounding of the bound (1e-9 of it),
+    /// of the drifts' components against the begin pass's (1e-9 of the largest drift) and of
+    /// the drift's addition at coordinates up to that extent (2^-53 of it per axis and grain).
+    static double next_relative_travel(const NextDriftBound& next, double extent) noexcept {
+        const double drift = std::sqrt(next.max2);
+        double spread2 = 0.0;
+        for (std::size_t a = 0; a < 3; ++a) spread2 += (next.hi[a] - next.lo[a]) * (next.hi[a] - next.lo[a]);
+        const double spread = next.ranged ? std::sqrt(spread2) : std::numeric_limits<double>::infinity();
+        return std::min(2.0 * drift, spread) * (1.0 + 1e-9) + 1e-9 * drift + std::ldexp(extent + drift, -50);
     }
     /// The first k in [k, end) with a[k] or b[k] non-zero (end if none): 8 flags per test.
     static std::size_t next_flagged(const std::uint8_t* a, const std::uint8_t* b, std::size_t k,
@@ -1042,10 +1063,10 @@ private:
         double wall_excess = -std::numeric_limits<double>::infinity();
         CheckSums checks;
         /// threads_begin_ahead: the chunk's largest squared displacement since the list was
-        /// built, measured by the begin pass of a step of that parity; the largest squared
-        /// next drift of its last end pass
+        /// built, measured by the begin pass of a step of that parity; the bound of the next
+        /// drift of its last end pass
         std::array<double, 2> begin_max2{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
-        std::array<double, 2> next_drift2{};  ///< by the parity of the step whose end pass measured it
+        std::array<NextDriftBound, 2> next_drift{};  ///< by the parity of the step whose end pass measured it
         FrameSample frame;  ///< the frame estimate's sample of the chunk's ahead begin pass (samples_frame)
         ForceRing ring;     ///< the chunk's forces on a ring step (rings_forces)
         double busy = 0.0;   ///< seconds spent on this chunk since the chunks were built (waits excluded)
@@ -1417,7 +1438,7 @@ private:
     /// it): wall contacts, overlap excess, and (profile) seconds of walls and end kicks.
     struct PostPairWork {
         bool end_step = false, check = false;
-        double* drift2 = nullptr;  ///< the next drift's bound (bound_next), else null
+        NextDriftBound* next = nullptr;  ///< the next drift's bound (bound_next), else null
         ForceMode mode;            ///< the step's (a ring step: the forces in the chunks' rings)
         std::size_t contacts = 0;
         double excess = -std::numeric_limits<double>::infinity();
@@ -1433,7 +1454,7 @@ private:
         const double w1 = wall_clock();
         if (w.end_step)
             for (std::size_t q = from; q < to; q += block_size)
-                end_block(q, std::min(to, q + block_size), w.check, sums, w.drift2, w.mode);
+                end_block(q, std::min(to, q + block_size), w.check, sums, w.next, w.mode);
         w.walls += w1 - w0;
         w.end += wall_clock() - w1;
     }
@@ -1516,11 +1537,11 @@ private:
     }
 
     /// integrator.end_step and the check sums for chunk c, cache-blocked.
-    void finish_chunk(std::size_t c, bool check, double* drift2 = nullptr) noexcept {
+    void finish_chunk(std::size_t c, bool check, NextDriftBound* next = nullptr) noexcept {
         const std::size_t b = chunk_[c], e = chunk_[c + 1];
         CheckSums& sums = scratch_[c].checks;
         if (check) start_end_sums(sums);
-        for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums, drift2, {});
+        for (std::size_t s = b; s < e; s += block_size) end_block(s, std::min(e, s + block_size), check, sums, next, {});
     }
     /// What chunk c's ahead begin pass measures, reset: the next positions' sums and, for the
     /// step of this parity, its largest squared displacement.
@@ -1610,8 +1631,9 @@ private:
         if constexpr (!positions_summed_in_begin_pass) reset_position_sums(sums.positions[position_slot_]);
     }
     /// End kick of particles [b, e) (one cache block) and, on a check step, their sums. With
-    /// drift2 (begins_ahead), the largest squared drift of the next begin pass is gathered there.
-    void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, double* drift2, ForceMode mode) noexcept {
+    /// `next` (begins_ahead), the bound of the next begin pass's drift is gathered there.
+    void end_block(std::size_t b, std::size_t e, bool check, CheckSums& sums, NextDriftBound* next,
+                   ForceMode mode) noexcept {
         if constexpr (fused_begin) {  // the end pass is fused where the begin pass is
             // on a ring step, in runs of consecutive slots, each kicked twice
             ForceRing* ring = mode.ring && e > b ? &scratch_[chunk_of(b)].ring : nullptr;  // a block is in one chunk
@@ -1619,17 +1641,20 @@ private:
             for (std::size_t q = b; q < e;) {
                 const std::size_t r = ring != nullptr ? ring->run_end(q, e) : e;
                 if (check) {
-                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<true, true>(q, r, sums, ring, kick));
+                    if (next != nullptr) next->merge(end_run_fused<true, true>(q, r, sums, ring, kick));
                     else end_run_fused<true, false>(q, r, sums, ring, kick);
                 } else {
-                    if (drift2 != nullptr) *drift2 = std::max(*drift2, end_run_fused<false, true>(q, r, sums, ring, kick));
+                    if (next != nullptr) next->merge(end_run_fused<false, true>(q, r, sums, ring, kick));
                     else end_run_fused<false, false>(q, r, sums, ring, kick);
                 }
                 q = r;
             }
         } else if constexpr (RangedIntegrator<Integ>) {
             if constexpr (DriftBoundIntegrator<Integ>) {
-                if (drift2 != nullptr) *drift2 = std::max(*drift2, integrator_.end_step_drift2(p_, options_.time_step, b, e));
+                if (next != nullptr) {
+                    next->max2 = std::max(next->max2, integrator_.end_step_drift2(p_, options_.time_step, b, e));
+                    next->ranged = false;
+                }
                 else integrator_.end_step(p_, options_.time_step, b, e);
             } else {
                 integrator_.end_step(p_, options_.time_step, b, e);
@@ -1640,12 +1665,12 @@ private:
             }
         }
     }
-    /// The end pass as one loop over the grains of a block (with fused_begin): kick, check sums
-    /// and the next drift's bound while the grain is in registers. The same kick, so the same
-    /// trajectory; only the sums add in another order. With Check, adds the block's check sums;
-    /// with NextDrift, returns its largest squared next drift (else 0).
+    /// The end pass as one loop over the grains of a block (with fused_begin): kick and check
+    /// sums while the grain is in registers. The same kick, so the same trajectory; only the
+    /// sums add in another order. With Check, adds the block's check sums; with NextDrift,
+    /// returns the bound of its next drift (next_drift_bound; else an empty one).
     template <bool Check, bool NextDrift>
-    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring, bool kick_next) noexcept {
+    NextDriftBound end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring, bool kick_next) noexcept {
         if constexpr (rings_forces)
             if (ring != nullptr) return end_run_fused<Check, NextDrift, true>(b, e, sums, ring);
         if constexpr (kicks_ahead)
@@ -1653,16 +1678,16 @@ private:
         return end_run_fused<Check, NextDrift, false>(b, e, sums, nullptr);
     }
     /// Ring: the forces from the ring (grains [b, e) in consecutive slots) and, after the
-    /// sums and the bound, the next begin pass's kick with them (kicked_ahead_).
+    /// sums, the next begin pass's kick with them (kicked_ahead_).
     template <bool Check, bool NextDrift, bool Ring, bool KickNext = Ring>
-    double end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring) noexcept {
+    NextDriftBound end_run_fused(std::size_t b, std::size_t e, CheckSums& sums, ForceRing* ring) noexcept {
         const ParticleColumns c = columns_from(b, ring);
         const std::size_t n = e - b;
         [[maybe_unused]] const Vec3 g = boundary_.gravity();
         const Integ& integ = integrator_;
         const double dt = options_.time_step;
-        double finite = 0.0, ke = 0.0, drift2 = 0.0;
-#pragma omp simd reduction(+ : finite, ke) reduction(max : drift2)
+        double finite = 0.0, ke = 0.0;
+#pragma omp simd reduction(+ : finite, ke)
         for (std::size_t i = 0; i < n; ++i) {
             integ.end_particle(c, i, dt);
             if constexpr (Check) {
@@ -1671,7 +1696,6 @@ private:
                 finite += c.wx[i] + c.wy[i] + c.wz[i];
                 ke += c.mass[i] * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
             }
-            if constexpr (NextDrift) drift2 = max_of(drift2, integ.next_drift2(c, i, dt));
             if constexpr (KickNext) integ.begin_kick_particle(c, i, dt);
             if constexpr (KickNext && !Ring) {  // the next force evaluation's seed (mode.seeded)
                 c.fx[i] = c.mass[i] * g.x; c.fy[i] = c.mass[i] * g.y; c.fz[i] = c.mass[i] * g.z;
@@ -1682,7 +1706,33 @@ private:
             sums.finite += finite;
             sums.kinetic += ke;
         }
-        return drift2;
+        if constexpr (NextDrift) return next_drift_bound<KickNext>(c, n);
+        return {};
+    }
+    /// The bound of the next drift of the n grains of c, after their end pass (Kicked: and
+    /// the next begin kick). A loop of its own over the velocities (and, not Kicked, the
+    /// forces) just written: in the end pass's loop, its seven maxima and minima spilled
+    /// registers (that loop took ~20 % longer at 9 167 grains on two threads, Zen 3 VM).
+    template <bool Kicked>
+    NextDriftBound next_drift_bound(const ParticleColumns c, std::size_t n) const noexcept {
+        const Integ& integ = integrator_;
+        const double dt = options_.time_step;
+        // (one initialised drift per grain: a drift assigned in branches became a lane array,
+        // its columns gathered)
+        const auto drift_of = [&integ, dt](const ParticleColumns& g, std::size_t i) {
+            if constexpr (Kicked) return integ.begin_drift(g, i, dt);
+            else return integ.next_drift(g, i, dt);
+        };
+        constexpr double inf = std::numeric_limits<double>::infinity();
+        double drift2 = 0.0, lox = inf, loy = inf, loz = inf, hix = -inf, hiy = -inf, hiz = -inf;
+#pragma omp simd reduction(max : drift2, hix, hiy, hiz) reduction(min : lox, loy, loz)
+        for (std::size_t i = 0; i < n; ++i) {
+            const Vec3 d = drift_of(c, i);
+            drift2 = max_of(drift2, norm2(d));
+            lox = min_of(lox, d.x); loy = min_of(loy, d.y); loz = min_of(loz, d.z);
+            hix = max_of(hix, d.x); hiy = max_of(hiy, d.y); hiz = max_of(hiz, d.z);
+        }
+        return {drift2, {lox, loy, loz}, {hix, hiy, hiz}, true};
     }
 
     /// The begin pass of particles [s, f) (one cache block): kick, drift, wrap, the rebuild
@@ -1905,7 +1955,7 @@ private:
             // the end pass gives the next step's begin kick, while the forces are in cache, when
             // another step of this run follows (the last one leaves its velocities synchronised)
             if constexpr (kicks_ahead) kick_next_ = end_step && begin_next && !ring_step_;
-            double drift2 = 0.0;  // bound of the next step's squared drift
+            NextDriftBound next;  // bound of the next step's drift
             const auto* first = pairs_.first.data();
             std::size_t kb = 0;
             for (std::size_t b = 0; b < n; b += block_size) {
@@ -1926,7 +1976,7 @@ private:
                 if (ring_step_) wall_forces<true>(b, e, s.wall_contacts, s.wall_excess);
                 else wall_forces(b, e, s.wall_contacts, s.wall_excess);
                 const double t2 = profile_now();
-                if (end_step) end_block(b, e, check, s.checks, bound_next ? &drift2 : nullptr, serial_mode());
+                if (end_step) end_block(b, e, check, s.checks, bound_next ? &next : nullptr, serial_mode());
                 const double t3 = profile_now();
                 if (begin_in_blocks)
                     moved = begin_block(b, e, dt, domain, next_positions, moved, nullptr,
@@ -1969,10 +2019,10 @@ private:
                 if constexpr (begins_ahead) {
                     // the next step's begin runs ahead in its sweep when no rebuild can be due
                     begin_ahead_ = go_on && use_ahead && next_step_may_begin_ahead() &&
-                                   !neighbours_.may_move_beyond_half_skin(begin_max2_, std::sqrt(drift2), begin_shift_,
+                                   !neighbours_.may_move_beyond_half_skin(begin_max2_, std::sqrt(next.max2), begin_shift_,
                                                                           domain);
                     // the near list's bound for that step (decide_near), from this step's positions
-                    if (begin_ahead_) near_next_travel_ = next_relative_travel(drift2, s.checks.positions[position_slot_].extent);
+                    if (begin_ahead_) near_next_travel_ = next_relative_travel(next, s.checks.positions[position_slot_].extent);
                 }
                 begun_ = go_on && !begin_ahead_;
                 if (begun_) {
@@ -2087,7 +2137,7 @@ private:
                     // the next chunk's head after it (post_pair_overlapped), with no barrier between
                     const bool bound_next = use_ahead && end_step && step_begin_next;
                     if (bound_next)
-                        for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift2[parity] = 0.0;
+                        for (std::size_t c = tid; c < C; c += nt) scratch_[c].next_drift[parity] = {};
                     // a step after the first of the region resets its chunk's sums and overlaps,
                     // which every thread read for the verdict of the step before, and thread 0
                     // for the kinetic energy it keeps: once they have (verdict_done)
@@ -2105,7 +2155,7 @@ private:
                     work.end_step = end_step;
                     work.check = step_check;
                     work.mode = {step_ring, step_kicked, step_kick_next, step_found_seed};
-                    if (overlapped && bound_next) work.drift2 = &scratch_[tid].next_drift2[parity];
+                    if (overlapped && bound_next) work.next = &scratch_[tid].next_drift[parity];
                     if (overlapped && end_step && step_check) start_end_sums(scratch_[tid].checks);
                     const auto settled_post = settled_after_rows(tid, token, work);
                     if (step_ahead && overlapped) {
@@ -2146,7 +2196,7 @@ private:
                         const double b = wall_clock();
                         wall_forces(c);
                         const double d = wall_clock();
-                        if (end_step) finish_chunk(c, step_check, bound_next ? &scratch_[c].next_drift2[parity] : nullptr);
+                        if (end_step) finish_chunk(c, step_check, bound_next ? &scratch_[c].next_drift[parity] : nullptr);
                         const double e = wall_clock();
                         scratch_[c].busy += e - a;
                         records += b - a;
@@ -2197,16 +2247,16 @@ private:
                     }
                     // the next step begins ahead in its sweep when no rebuild, sort or new wall
                     // list can be due (the same decision in every thread, from the same values)
-                    // the largest next drift of every chunk's end pass (bound_next), for both
+                    // the next drift's bound of every chunk's end pass (bound_next), for both
                     bool next_ahead = false;
-                    double next2 = 0.0;
+                    NextDriftBound next_drift;
                     if (begin && use_ahead && s < more)
-                        for (std::size_t c = 0; c < C; ++c) next2 = std::max(next2, scratch_[c].next_drift2[parity]);
+                        for (std::size_t c = 0; c < C; ++c) next_drift.merge(scratch_[c].next_drift[parity]);
                     if constexpr (begins_ahead) {
                         if (begin && use_ahead && s < more && step_after_may_begin_ahead(first_step + s)) {
                             double max2 = 0.0;
                             for (std::size_t c = 0; c < C; ++c) max2 = std::max(max2, scratch_[c].begin_max2[parity]);
-                            next_ahead = !neighbours_.may_move_beyond_half_skin(max2, std::sqrt(next2), begin_shift_, domain);
+                            next_ahead = !neighbours_.may_move_beyond_half_skin(max2, std::sqrt(next_drift.max2), begin_shift_, domain);
                         }
                     }
                     // the near list in the next step (decide_near_next): the same bound in every
@@ -2216,7 +2266,7 @@ private:
                         double extent = 0.0;
                         for (std::size_t c = 0; c < C; ++c)
                             extent = std::max(extent, scratch_[c].checks.positions[position_slot_].extent);
-                        near_travel = next_relative_travel(next2, extent);
+                        near_travel = next_relative_travel(next_drift, extent);
                     }
                     const double t7 = wall_clock();
                     if (begin && !next_ahead) {

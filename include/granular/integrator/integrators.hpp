@@ -12,6 +12,7 @@
 
 #include "granular/particles.hpp"
 #include "granular/select.hpp"
+#include "granular/vec3.hpp"
 
 namespace granular {
 
@@ -33,26 +34,30 @@ concept RangedIntegrator = Integrator<I> && requires(I& i, ParticleData& p, doub
 /// An integrator whose steps can also run grain by grain, with the operations of its ranged
 /// begin_step and end_step, inside loops of the simulator that do the rest of their pass on
 /// the grain while it is in registers (wrap, rebuild test, sums, body forces; check sums):
-/// begin_particle(c, i, dt), end_particle(c, i, dt), and next_drift2(c, i, dt), the squared
-/// displacement of grain i in the next begin_particle after end_particle; optional.
+/// begin_particle(c, i, dt), end_particle(c, i, dt), and next_drift(c, i, dt), the
+/// displacement [D] of grain i in the next begin_particle after end_particle with the same
+/// force (up to the rounding of the positions' addition); optional.
 template <class I>
 concept PointwiseIntegrator = RangedIntegrator<I> && requires(const I& i, const ParticleColumns& c, std::size_t k,
                                                              double dt) {
     { i.begin_particle(c, k, dt) } noexcept;
     { i.end_particle(c, k, dt) } noexcept;
-    { i.next_drift2(c, k, dt) } noexcept -> std::same_as<double>;
+    { i.next_drift(c, k, dt) } noexcept -> std::same_as<Vec3>;
 };
 
 /// A pointwise integrator whose begin_particle is a kick that reads the forces followed by a
 /// drift that does not: begin_kick_particle(c, i, dt) then begin_drift_particle(c, i, dt) are
-/// begin_particle(c, i, dt), operation for operation. Lets the simulator give a grain the
-/// next step's kick in the end pass, while its forces are in cache, and keep forces only for
-/// the grains between its sweep's front and their end kick; optional.
+/// begin_particle(c, i, dt), operation for operation; begin_drift(c, i, dt) is the
+/// displacement [D] begin_drift_particle gives grain i (up to the rounding of the positions'
+/// addition). Lets the simulator give a grain the next step's kick in the end pass, while its
+/// forces are in cache, and keep forces only for the grains between its sweep's front and
+/// their end kick; optional.
 template <class I>
 concept SplitBeginIntegrator = PointwiseIntegrator<I> && requires(const I& i, const ParticleColumns& c, std::size_t k,
                                                                   double dt) {
     { i.begin_kick_particle(c, k, dt) } noexcept;
     { i.begin_drift_particle(c, k, dt) } noexcept;
+    { i.begin_drift(c, k, dt) } noexcept -> std::same_as<Vec3>;
 };
 
 /// An integrator whose ranged end_step can also tell how far the next begin_step will move
@@ -178,6 +183,10 @@ inline double kick_drift(ParticleData& p, double h, double dt, std::size_t b, st
     c.y[i] += h * c.vy[i];
     c.z[i] += h * c.vz[i];
 }
+/// h v of grain i: what drift_particle adds.
+[[gnu::always_inline]] inline Vec3 drift_of(const ParticleColumns& c, std::size_t i, double h) noexcept {
+    return {h * c.vx[i], h * c.vy[i], h * c.vz[i]};
+}
 } // namespace detail
 
 /// Velocity Verlet (kick-drift-kick), second order for conservative forces.
@@ -196,17 +205,19 @@ struct VelocityVerlet {
     [[gnu::always_inline]] static void begin_drift_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::drift_particle(c, i, dt);
     }
+    [[gnu::always_inline]] static Vec3 begin_drift(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        return detail::drift_of(c, i, dt);
+    }
     /// end_step of grain i alone (kick by dt/2).
     [[gnu::always_inline]] static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, 0.5 * dt);
     }
-    /// After end_particle: the squared drift of grain i in the next begin_particle with the
-    /// same force, |dt (v + dt/2 F/m)|^2 (up to rounding; end_step_drift2's quantity).
-    [[gnu::always_inline]] static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+    /// After end_particle: the drift of grain i in the next begin_particle with the same
+    /// force, dt (v + dt/2 F/m) (end_step_drift2's quantity is its largest square).
+    [[gnu::always_inline]] static Vec3 next_drift(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         const double h = 0.5 * dt;
-        const double nx = c.vx[i] + h * c.inv_mass[i] * c.fx[i], ny = c.vy[i] + h * c.inv_mass[i] * c.fy[i],
-                     nz = c.vz[i] + h * c.inv_mass[i] * c.fz[i];
-        return dt * dt * (nx * nx + ny * ny + nz * nz);
+        return {dt * (c.vx[i] + h * c.inv_mass[i] * c.fx[i]), dt * (c.vy[i] + h * c.inv_mass[i] * c.fy[i]),
+                dt * (c.vz[i] + h * c.inv_mass[i] * c.fz[i])};
     }
     void begin_step(ParticleData& p, double dt) const noexcept { begin_step(p, dt, 0, p.size()); }
     void end_step(ParticleData& p, double dt) const noexcept { end_step(p, dt, 0, p.size()); }
@@ -234,13 +245,16 @@ struct SymplecticEuler {
     [[gnu::always_inline]] static void begin_drift_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::drift_particle(c, i, dt);
     }
+    [[gnu::always_inline]] static Vec3 begin_drift(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        return detail::drift_of(c, i, dt);
+    }
     /// end_step of grain i alone (kick by dt).
     [[gnu::always_inline]] static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, dt);
     }
-    /// After end_particle: the squared drift of grain i in the next begin_particle, |dt v|^2.
-    [[gnu::always_inline]] static double next_drift2(const ParticleColumns& c, std::size_t i, double dt) noexcept {
-        return dt * dt * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
+    /// After end_particle: the drift of grain i in the next begin_particle, dt v.
+    [[gnu::always_inline]] static Vec3 next_drift(const ParticleColumns& c, std::size_t i, double dt) noexcept {
+        return detail::drift_of(c, i, dt);
     }
     void begin_step(ParticleData& p, double dt) const noexcept { detail::drift(p, dt); }
     void end_step(ParticleData& p, double dt) const noexcept { detail::kick(p, dt); }
