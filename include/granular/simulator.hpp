@@ -1719,7 +1719,7 @@ private:
         const double dt = options_.time_step;
         // (one initialised drift per grain: a drift assigned in branches became a lane array,
         // its columns gathered)
-        const auto drift_of = [&integ, dt](const ParticleColumns& g, std::size_t i) {
+        const auto drift = [&integ, dt](const ParticleColumns& g, std::size_t i) {
             if constexpr (Kicked) return integ.begin_drift(g, i, dt);
             else return integ.next_drift(g, i, dt);
         };
@@ -1727,7 +1727,7 @@ private:
         double drift2 = 0.0, lox = inf, loy = inf, loz = inf, hix = -inf, hiy = -inf, hiz = -inf;
 #pragma omp simd reduction(max : drift2, hix, hiy, hiz) reduction(min : lox, loy, loz)
         for (std::size_t i = 0; i < n; ++i) {
-            const Vec3 d = drift_of(c, i);
+            const Vec3 d = drift(c, i);
             drift2 = max_of(drift2, norm2(d));
             lox = min_of(lox, d.x); loy = min_of(loy, d.y); loz = min_of(loz, d.z);
             hix = max_of(hix, d.x); hiy = max_of(hiy, d.y); hiz = max_of(hiz, d.z);
