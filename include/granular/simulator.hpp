@@ -823,9 +823,7 @@ private:
             PositionSums& m = scratch_[0].checks.positions[position_slot_];
             const bool measured = m.motion_known && !m.motion_missing;
             m.motion_known = false;  // one step's travel, counted once
-            double range2 = 0.0;
-            for (std::size_t a = 0; a < 3; ++a) range2 += (m.motion_hi[a] - m.motion_lo[a]) * (m.motion_hi[a] - m.motion_lo[a]);
-            keep_or_build_near(0, !rebuilt && measured, std::sqrt(range2) * (1.0 + 1e-9));
+            keep_or_build_near(0, !rebuilt && measured, range_length(m.motion_lo, m.motion_hi) * (1.0 + 1e-9));
         }
     }
     /// Chunk c's next touch test: over its near list when the list may hold (`holds`), its
@@ -851,22 +849,28 @@ private:
         keep_or_build_near(c, scratch_[c].near_mode != NearMode::all, travel);
     }
     /// What an end pass measures of the next begin pass's drift (next_drift): the largest
-    /// square [D^2] and, per axis, the smallest and largest component [D] (`ranged`: every
-    /// grain's went in; the ranged integrators' end_step_drift2 gives the square only).
+    /// square [D^2] and, per axis, the smallest and largest component [D]. The ranged
+    /// integrators' end_step_drift2 gives the square only: the ranges stay empty (lo > hi),
+    /// and an empty range's spread is infinite (range_length).
     struct NextDriftBound {
         static constexpr double inf_ = std::numeric_limits<double>::infinity();
         double max2 = 0.0;
         std::array<double, 3> lo{inf_, inf_, inf_}, hi{-inf_, -inf_, -inf_};
-        bool ranged = true;
         void merge(const NextDriftBound& o) noexcept {
             max2 = std::max(max2, o.max2);
             for (std::size_t a = 0; a < 3; ++a) {
                 lo[a] = std::min(lo[a], o.lo[a]);
                 hi[a] = std::max(hi[a], o.hi[a]);
             }
-            ranged = ranged && o.ranged;
         }
     };
+    /// The length of the diagonal of the box [lo, hi] (per axis): a bound on the distance
+    /// between two points in it; infinite for an empty box (hi - lo = -inf).
+    static double range_length(const std::array<double, 3>& lo, const std::array<double, 3>& hi) noexcept {
+        double length2 = 0.0;
+        for (std::size_t a = 0; a < 3; ++a) length2 += (hi[a] - lo[a]) * (hi[a] - lo[a]);
+        return std::sqrt(length2);
+    }
     /// A bound on the next step's relative travel of any two grains [D] (threads, and one-thread
     /// steps that begin ahead), from the end pass's bound of the next drift (every chunk's on
     /// threads) and the extent of the positions it starts from (PositionSums::extent): the
@@ -876,10 +880,7 @@ private:
     /// the drift's addition at coordinates up to that extent (2^-53 of it per axis and grain).
     static double next_relative_travel(const NextDriftBound& next, double extent) noexcept {
         const double drift = std::sqrt(next.max2);
-        double spread2 = 0.0;
-        for (std::size_t a = 0; a < 3; ++a) spread2 += (next.hi[a] - next.lo[a]) * (next.hi[a] - next.lo[a]);
-        const double spread = next.ranged ? std::sqrt(spread2) : std::numeric_limits<double>::infinity();
-        return std::min(2.0 * drift, spread) * (1.0 + 1e-9) + 1e-9 * drift + std::ldexp(extent + drift, -50);
+        return std::min(2.0 * drift, range_length(next.lo, next.hi)) * (1.0 + 1e-9) + 1e-9 * drift + std::ldexp(extent + drift, -50);
     }
     /// The first k in [k, end) with a[k] or b[k] non-zero (end if none): 8 flags per test.
     static std::size_t next_flagged(const std::uint8_t* a, const std::uint8_t* b, std::size_t k,
@@ -1651,10 +1652,7 @@ private:
             }
         } else if constexpr (RangedIntegrator<Integ>) {
             if constexpr (DriftBoundIntegrator<Integ>) {
-                if (next != nullptr) {
-                    next->max2 = std::max(next->max2, integrator_.end_step_drift2(p_, options_.time_step, b, e));
-                    next->ranged = false;
-                }
+                if (next != nullptr) next->max2 = std::max(next->max2, integrator_.end_step_drift2(p_, options_.time_step, b, e));
                 else integrator_.end_step(p_, options_.time_step, b, e);
             } else {
                 integrator_.end_step(p_, options_.time_step, b, e);
@@ -1732,7 +1730,7 @@ private:
             lox = min_of(lox, d.x); loy = min_of(loy, d.y); loz = min_of(loz, d.z);
             hix = max_of(hix, d.x); hiy = max_of(hiy, d.y); hiz = max_of(hiz, d.z);
         }
-        return {drift2, {lox, loy, loz}, {hix, hiy, hiz}, true};
+        return {drift2, {lox, loy, loz}, {hix, hiy, hiz}};
     }
 
     /// The begin pass of particles [s, f) (one cache block): kick, drift, wrap, the rebuild
