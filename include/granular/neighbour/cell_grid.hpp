@@ -72,9 +72,7 @@ public:
         band_ = static_cast<float>(2.0 * (2.0 * cutoff * std::sqrt(3.0) * eps + 3.0 * eps * eps +
                                           16.0 * cutoff * cutoff * 0x1p-24));
         const std::size_t expected = list.size() + list.size() / 8 + 64;  // last list + 12 %
-        const auto T = static_cast<std::size_t>(threads_);
-        found_.resize(T);
-        for (auto& f : found_) { f.clear(); f.reserve(expected / T + 64); }
+        split_cells(threads_ == 1 ? 1 : static_cast<std::size_t>(threads_) * parts_per_thread, expected);
         // half stencil (13 forward cells) unless a periodic axis has fewer than 3 cells
         bool half = true;
         for (int a = 0; a < 3; ++a) half = half && !(periodic_[a] && dims_[a] < 3);
@@ -86,10 +84,19 @@ public:
         sort_pairs(n, first, second);
         list.assign(std::move(first), std::move(second), n);
         if (keep_buffers_) {
-            // a first build from an empty list, or another particle set, may have grown the
-            // candidate buffers beyond what the next build reserves: keep at most a quarter more
-            for (auto& f : found_)
-                if (f.capacity() > f.size() + f.size() / 4 + 4096) f.shrink_to_fit();
+            // a first build (from an empty list) or one of another, larger particle set may
+            // have left a part's buffer larger than it needs: keep at most what the next build
+            // reserves for the part (its share of the list + 12 %) or a quarter more than it
+            // found, whichever is larger. (Its pairs are sorted into the list: nothing to copy.)
+            const std::size_t next = list.size() + list.size() / 8 + 64;
+            for (std::size_t q = 0; q < found_.size(); ++q) {
+                auto& f = found_[q];
+                const std::size_t keep = std::max(part_reserve(q, next), f.size() + f.size() / 4 + 64);
+                if (f.capacity() > keep) {
+                    std::vector<std::pair<index, index>>().swap(f);  // NOLINT(cppcoreguidelines-slicing)
+                    f.reserve(keep);
+                }
+            }
             return;
         }
         // release the bins and packed positions between builds (they are rebuilt from scratch)
@@ -118,7 +125,8 @@ public:
         std::size_t b = (cell_start_.capacity() + sorted_.capacity()) * sizeof(PairList::index_type) +
                         packed_.capacity_bytes();
         for (const auto& f : found_) b += f.capacity() * sizeof(f[0]);
-        return b;
+        return b + found_.capacity() * sizeof(Found) + part_begin_.capacity() * sizeof(std::size_t) +
+               part_share_.capacity() * sizeof(double);
     }
 
 private:
@@ -133,35 +141,110 @@ private:
         (void)((mask == Masks && (half ? scan_all<true, Masks>(skin, L) : scan_all<false, Masks>(skin, L), true)) || ...);
     }
 
-    /// All cells, slab by slab (z), over the threads; pairs found go to found_[thread].
+    /// Parts of the candidate scan per thread (on more than one thread). Each part has its
+    /// own buffer of found pairs, and the threads take the parts dynamically. What a part
+    /// finds does not depend on which thread scans it, so neither do the buffers' sizes: the
+    /// memory held is a function of the particles and the thread count, not of the run's
+    /// timing. (With one buffer per thread and slabs handed out dynamically, a build's timing
+    /// decided which buffer grew: 280-301 bytes per particle at 859 grains on two threads.)
+    static constexpr std::size_t parts_per_thread = 8;
+
+    /// Split the cells (in index order: slab by slab along z) into at most `parts` ranges,
+    /// part k scanning cells [part_begin_[k], part_begin_[k + 1]): one slab each when there
+    /// are no more slabs than parts (the dynamic schedule's grain), else ranges of about equal
+    /// modelled work. Size the parts' buffers for `expected` pairs in all, shared in
+    /// proportion to the modelled work. The work of slab z is modelled from its particle
+    /// count n_z and the next slab's: n_z (4.5 n_z + 9 n_(z+1)) / C candidates for C cells per
+    /// slab (the half stencil's own cell, 4 cells of its slab and 9 of the next, at uniform
+    /// density within a slab), plus 2 per particle; a slab is split between parts by particle
+    /// count. Only the balance and the buffers' first sizes depend on the model, never the
+    /// pairs found.
+    void split_cells(std::size_t parts, std::size_t expected) {
+        const std::size_t per_slab = dims_[0] * dims_[1], nslabs = dims_[2];
+        auto slab_count = [&](std::size_t z) -> double {
+            return static_cast<double>(cell_start_[(z + 1) * per_slab] - cell_start_[z * per_slab]);
+        };
+        auto slab_work = [&](std::size_t z) {
+            const std::size_t next = z + 1 < nslabs ? z + 1 : (periodic_[2] ? 0 : nslabs);
+            const double nz = slab_count(z), nnext = next < nslabs ? slab_count(next) : 0.0;
+            return nz * (4.5 * nz + 9.0 * nnext) / static_cast<double>(per_slab) + 2.0 * nz;
+        };
+        double total = 0.0;
+        for (std::size_t z = 0; z < nslabs; ++z) total += slab_work(z);
+        if (parts > 1 && parts >= nslabs) parts = nslabs;
+        part_begin_.assign(parts + 1, ncells_);
+        part_begin_[0] = 0;
+        std::size_t k = 1;
+        if (parts == nslabs)
+            for (; k < parts; ++k) part_begin_[k] = k * per_slab;
+        double before = 0.0;  // work of the slabs below z
+        for (std::size_t z = 0; z < nslabs && k < parts; ++z) {
+            const double w = slab_work(z);
+            // parts whose boundary lies in this slab: at the cell where the slab's particle
+            // count reaches the boundary's share of its work
+            while (k < parts && before + w >= total * static_cast<double>(k) / static_cast<double>(parts)) {
+                const double f = w > 0.0 ? (total * static_cast<double>(k) / static_cast<double>(parts) - before) / w : 0.0;
+                const auto first = static_cast<double>(cell_start_[z * per_slab]);
+                const auto target = static_cast<PairList::index_type>(std::llround(first + f * slab_count(z)));
+                const auto* b = cell_start_.data() + z * per_slab;
+                const auto* c = std::lower_bound(b, b + per_slab, target);
+                part_begin_[k] = std::max(part_begin_[k - 1], static_cast<std::size_t>(c - cell_start_.data()));
+                ++k;
+            }
+            before += w;
+        }
+        for (; k < parts; ++k) part_begin_[k] = ncells_;
+        // buffers: the expected pairs shared by work (a part's pairs are found in its cells)
+        found_.resize(parts);
+        part_share_.resize(parts);
+        double start = 0.0;
+        std::size_t z = 0;
+        auto work_before = [&](std::size_t cell) {  // the model's work of cells [0, cell)
+            for (; z < nslabs && (z + 1) * per_slab <= cell; ++z) start += slab_work(z);
+            if (z >= nslabs) return start;
+            const double n = slab_count(z);
+            const double f = n > 0.0 ? static_cast<double>(cell_start_[cell] - cell_start_[z * per_slab]) / n : 0.0;
+            return start + f * slab_work(z);
+        };
+        double lo = 0.0;
+        for (std::size_t q = 0; q < parts; ++q) {
+            const double hi = work_before(part_begin_[q + 1]);
+            part_share_[q] = total > 0.0 ? (hi - lo) / total : 1.0 / static_cast<double>(parts);
+            found_[q].clear();
+            found_[q].reserve(part_reserve(q, expected));
+            lo = hi;
+        }
+    }
+
+    /// The buffer size part q starts a build with, of `expected` pairs in all.
+    [[nodiscard]] std::size_t part_reserve(std::size_t q, std::size_t expected) const noexcept {
+        return static_cast<std::size_t>(part_share_[q] * static_cast<double>(expected)) + 64;
+    }
+
+    /// All cells, part by part over the threads; pairs found in part k go to found_[k].
     template <bool Half, unsigned Periodic>
     void scan_all(double skin, const std::array<double, 3>& L) {
-        const auto nslabs = static_cast<long long>(dims_[2]);
-        [[maybe_unused]] const auto T = static_cast<std::size_t>(threads_);  // read with OpenMP only
+        const auto nparts = static_cast<long long>(found_.size());
         const std::array<double, 3> h{0.5 * L[0], 0.5 * L[1], 0.5 * L[2]};
-        // each thread appends to its buffer, sized once here (zero-filled once per build)
+        // each part appends to its buffer, sized once here (zero-filled once per build)
         for (auto& f : found_) {
             f.resize(f.capacity());
             f.used = 0;
         }
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads_) if (threads_ > 1)
-        for (long long slab = 0; slab < nslabs; ++slab) {
-#ifdef _OPENMP
-            auto& out = found_[static_cast<std::size_t>(omp_get_thread_num()) % T];
-#else
-            auto& out = found_[0];
-#endif
-            scan_slab<Half, Periodic>(static_cast<int>(slab), skin, L, h, out);
+        for (long long k = 0; k < nparts; ++k) {
+            const auto q = static_cast<std::size_t>(k);
+            scan_cells<Half, Periodic>(part_begin_[q], part_begin_[q + 1], skin, L, h, found_[q]);
         }
         for (auto& f : found_) f.resize(f.used);  // shrinks: no reallocation
     }
 
-    /// Candidate pairs of the cells of one slab. Full stencil: particle q against the 27
+    /// Candidate pairs of cells [cb, ce). Full stencil: particle q against the 27
     /// neighbour cells, kept when j > i. Half stencil: against the rest of its own cell and
     /// the 13 forward cells, so each pair of particles is tested once.
     template <bool Half, unsigned Periodic>
-    void scan_slab(int cz, double skin, const std::array<double, 3>& L, const std::array<double, 3>& h,
-                   Found& out) const {
+    void scan_cells(std::size_t cb, std::size_t ce, double skin, const std::array<double, 3>& L,
+                    const std::array<double, 3>& h, Found& out) const {
         using index = PairList::index_type;
         using Pair = std::pair<index, index>;
         // local pointers: the appends below cannot alias them, so they stay in registers
@@ -173,70 +256,76 @@ private:
         std::size_t used = out.used;
         std::array<std::size_t, 27> nb{};
         std::array<std::pair<std::size_t, std::size_t>, 27> runs{};
-        const std::size_t slab = static_cast<std::size_t>(cz);
-        for (int cy = 0; cy < static_cast<int>(dims_[1]); ++cy)
-            for (int cx = 0; cx < static_cast<int>(dims_[0]); ++cx) {
-                const std::size_t c =
-                    static_cast<std::size_t>(cx) + dims_[0] * (static_cast<std::size_t>(cy) + dims_[1] * slab);
-                if (cell_start_[c] == cell_start_[c + 1]) continue;
-                // neighbour cells adjacent in x are adjacent in memory: merge them into runs
-                const std::size_t count = Half ? forward_cells(cx, cy, cz, nb) : neighbour_cells(cx, cy, cz, nb);
-                std::size_t nruns = 0;
-                for (std::size_t k = 0; k < count; ++k) {
-                    const std::size_t b = cell_start_[nb[k]], e = cell_start_[nb[k] + 1];
-                    if (b == e) continue;
-                    if (nruns > 0 && runs[nruns - 1].second == b) runs[nruns - 1].second = e;
-                    else runs[nruns++] = {b, e};
-                }
-                const std::size_t cell_end = cell_start_[c + 1];
-                std::size_t in_runs = 0;
-                for (std::size_t k = 0; k < nruns; ++k) in_runs += runs[k].second - runs[k].first;
-                for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
-                    // room for every candidate of q: each is written, and kept (o advances) if near
-                    const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
-                    if (used + candidates > out.size())  // rare: grow by a quarter (the buffer is kept)
-                        out.resize(std::max(out.size() + out.size() / 4, used + candidates + 1024));
-                    Pair* o = out.data() + used;
-                    const index i = sorted[q];
-                    const float xi = px[q], yi = py[q], zi = pz[q];
-                    const float ri = pr[q] + skin_f;
-                    auto test = [&](std::size_t q2) {
-                        const index j = sorted[q2];
-                        const float dx = wrapped_difference<(Periodic & 1u) != 0>(xi - px[q2], Lf[0], hf[0]);
-                        const float dy = wrapped_difference<(Periodic & 2u) != 0>(yi - py[q2], Lf[1], hf[1]);
-                        const float dz = wrapped_difference<(Periodic & 4u) != 0>(zi - pz[q2], Lf[2], hf[2]);
-                        const float rc = ri + pr[q2];
-                        const float e = dx * dx + dy * dy + dz * dz - rc * rc;
-                        bool near = e < 0.0f;
-                        if (std::abs(e) <= band) [[unlikely]]
-                            near = exact_.near<Periodic>(i, j);
-                        // branch-free append: about one candidate in eight is kept
-                        if constexpr (Half) {
-                            *o = {std::min(i, j), std::max(i, j)};
-                            o += near ? 1 : 0;
-                        } else {
-                            *o = {i, j};  // half of the candidates have j < i
-                            o += ((j > i) & near) ? 1 : 0;
-                        }
-                    };
-#if defined(__AVX512F__)
-                    if constexpr (Half) {
-                        // 16 candidates per vector, the scalar test's operations in its order
-                        // (no contraction: -ffp-contract=off), so the same pairs
-                        const RangeTest16<Periodic> t16{sorted, px, py, pz, pr, i, xi, yi, zi, ri, Lf, hf, band};
-                        o = t16(q + 1, cell_end, o, exact_);
-                        for (std::size_t k = 0; k < nruns; ++k) o = t16(runs[k].first, runs[k].second, o, exact_);
-                        used = static_cast<std::size_t>(o - out.data());
-                        continue;
-                    }
-#endif
-                    if constexpr (Half)
-                        for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
-                    for (std::size_t k = 0; k < nruns; ++k)
-                        for (std::size_t q2 = runs[k].first; q2 < runs[k].second; ++q2) test(q2);
-                    used = static_cast<std::size_t>(o - out.data());
-                }
+        // row by row (constant y and z) over the cells of [cb, ce)
+        const std::size_t nx = dims_[0];
+        for (std::size_t row = cb / nx; row * nx < ce; ++row) {
+          const int cy = static_cast<int>(row % dims_[1]), cz = static_cast<int>(row / dims_[1]);
+          const int x_end = static_cast<int>(std::min(nx, ce - row * nx));
+          for (int cx = static_cast<int>(row * nx < cb ? cb - row * nx : 0); cx < x_end; ++cx) {
+            const std::size_t c = static_cast<std::size_t>(cx) + nx * row;
+            if (cell_start_[c] == cell_start_[c + 1]) continue;
+            // neighbour cells adjacent in x are adjacent in memory: merge them into runs
+            const std::size_t count = Half ? forward_cells(cx, cy, cz, nb) : neighbour_cells(cx, cy, cz, nb);
+            std::size_t nruns = 0;
+            for (std::size_t k = 0; k < count; ++k) {
+                const std::size_t b = cell_start_[nb[k]], e = cell_start_[nb[k] + 1];
+                if (b == e) continue;
+                if (nruns > 0 && runs[nruns - 1].second == b) runs[nruns - 1].second = e;
+                else runs[nruns++] = {b, e};
             }
+            const std::size_t cell_end = cell_start_[c + 1];
+            std::size_t in_runs = 0;
+            for (std::size_t k = 0; k < nruns; ++k) in_runs += runs[k].second - runs[k].first;
+            for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
+                // room for every candidate of q: each is written, and kept (o advances) if near
+                const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
+                if (used + candidates > out.size()) {  // rare: grow by a quarter (the buffer is kept)
+                    const std::size_t grown = std::max(out.size() + out.size() / 4, used + candidates + 64);
+                    out.reserve(grown);  // exactly: resize alone would double the capacity
+                    out.resize(grown);
+                }
+                Pair* o = out.data() + used;
+                const index i = sorted[q];
+                const float xi = px[q], yi = py[q], zi = pz[q];
+                const float ri = pr[q] + skin_f;
+                auto test = [&](std::size_t q2) {
+                    const index j = sorted[q2];
+                    const float dx = wrapped_difference<(Periodic & 1u) != 0>(xi - px[q2], Lf[0], hf[0]);
+                    const float dy = wrapped_difference<(Periodic & 2u) != 0>(yi - py[q2], Lf[1], hf[1]);
+                    const float dz = wrapped_difference<(Periodic & 4u) != 0>(zi - pz[q2], Lf[2], hf[2]);
+                    const float rc = ri + pr[q2];
+                    const float e = dx * dx + dy * dy + dz * dz - rc * rc;
+                    bool near = e < 0.0f;
+                    if (std::abs(e) <= band) [[unlikely]]
+                        near = exact_.near<Periodic>(i, j);
+                    // branch-free append: about one candidate in eight is kept
+                    if constexpr (Half) {
+                        *o = {std::min(i, j), std::max(i, j)};
+                        o += near ? 1 : 0;
+                    } else {
+                        *o = {i, j};  // half of the candidates have j < i
+                        o += ((j > i) & near) ? 1 : 0;
+                    }
+                };
+#if defined(__AVX512F__)
+                if constexpr (Half) {
+                    // 16 candidates per vector, the scalar test's operations in its order
+                    // (no contraction: -ffp-contract=off), so the same pairs
+                    const RangeTest16<Periodic> t16{sorted, px, py, pz, pr, i, xi, yi, zi, ri, Lf, hf, band};
+                    o = t16(q + 1, cell_end, o, exact_);
+                    for (std::size_t k = 0; k < nruns; ++k) o = t16(runs[k].first, runs[k].second, o, exact_);
+                    used = static_cast<std::size_t>(o - out.data());
+                    continue;
+                }
+#endif
+                if constexpr (Half)
+                    for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
+                for (std::size_t k = 0; k < nruns; ++k)
+                    for (std::size_t q2 = runs[k].first; q2 < runs[k].second; ++q2) test(q2);
+                used = static_cast<std::size_t>(o - out.data());
+            }
+          }
+        }
         out.used = used;
     }
 
@@ -534,7 +623,9 @@ private:
     bool keep_buffers_ = true;
     std::vector<PairList::index_type> cell_start_, sorted_;
     Packed packed_;
-    std::vector<Found> found_;
+    std::vector<Found> found_;  ///< the pairs found in each part of the scan
+    std::vector<std::size_t> part_begin_;  ///< part k scans cells [part_begin_[k], part_begin_[k + 1])
+    std::vector<double> part_share_;       ///< part k's share of the modelled work
 };
 
 } // namespace granular
