@@ -213,36 +213,43 @@ TEST_CASE("a cell grid's kept buffers do not depend on which thread scans which 
     // after a build is a function of the particles and the thread count. Reference: the same
     // builds with the 2-thread grid's scan run by one thread (a nested region with one active
     // level), where one thread finds every pair. With one buffer per thread, that thread's
-    // buffer grew to hold them all and the memory differed.
-    const Domain chute{{0, 0, 0}, {30, 9, 0}, {true, false, false}};
-    CellGrid both, one;  // scanned by two threads, and by one thread
-    both.set_threads(2);
-    one.set_threads(2);
-    PairList a, b, ref;
-    for (std::uint64_t seed = 70; seed < 76; ++seed) {
-        // dense at the base, dilute above (the scan's work is uneven in z), more grains each time
-        auto p = random_particles(1200 + 150 * (seed - 70), chute, seed, 12.0);
-        for (std::size_t i = 0; i < p.size(); ++i) p.z[i] = 12.0 * std::pow(p.z[i] / 12.0, 2.0);
-        AllPairs(0.2).update(p, chute, ref);
-        both.build_pairs(p, chute, 0.2, a);
+    // buffer grew to hold them all and the memory differed. A bed 12 high has fewer slabs
+    // than parts (one part per slab); one 60 high has more (parts of modelled work, with
+    // boundaries inside slabs).
+    for (const double height : {12.0, 60.0}) {
+        const Domain chute{{0, 0, 0}, {30, 9, 0}, {true, false, false}};
+        CellGrid both, one;  // scanned by two threads, and by one thread
+        both.set_threads(2);
+        one.set_threads(2);
+        PairList a, b, ref;
+        for (std::uint64_t seed = 70; seed < 76; ++seed) {
+            // dense at the base, dilute above (the scan's work is uneven in z), more grains each time
+            auto p = random_particles(1200 + 150 * (seed - 70), chute, seed, height);
+            for (std::size_t i = 0; i < p.size(); ++i) p.z[i] = height * std::pow(p.z[i] / height, 2.0);
+            AllPairs(0.2).update(p, chute, ref);
+            both.build_pairs(p, chute, 0.2, a);
 #ifdef _OPENMP
-        const int levels = omp_get_max_active_levels();
-        omp_set_max_active_levels(1);
+            const int levels = omp_get_max_active_levels();
+            omp_set_max_active_levels(1);
 #pragma omp parallel num_threads(2)
-        {
+            {
 #pragma omp single
-            one.build_pairs(p, chute, 0.2, b);
-        }
-        omp_set_max_active_levels(levels);
+                one.build_pairs(p, chute, 0.2, b);
+            }
+            omp_set_max_active_levels(levels);
 #else
-        one.build_pairs(p, chute, 0.2, b);
+            one.build_pairs(p, chute, 0.2, b);
 #endif
-        INFO("seed " << seed << ", " << p.size() << " grains, " << ref.size() << " pairs");
-        CHECK(a.first == ref.first);
-        CHECK(a.second == ref.second);
-        CHECK(b.first == ref.first);
-        CHECK(b.second == ref.second);
-        CHECK(both.memory_bytes() == one.memory_bytes());
+            INFO("height " << height << ", seed " << seed << ", " << p.size() << " grains, " << ref.size() << " pairs, "
+                           << both.dims()[2] << " slabs");
+            CHECK(both.dims()[2] == one.dims()[2]);
+            CHECK((height < 30.0 ? both.dims()[2] < 16 : both.dims()[2] > 16));
+            CHECK(a.first == ref.first);
+            CHECK(a.second == ref.second);
+            CHECK(b.first == ref.first);
+            CHECK(b.second == ref.second);
+            CHECK(both.memory_bytes() == one.memory_bytes());
+        }
     }
 }
 
