@@ -1267,8 +1267,12 @@ private:
         mark_touching<Periodic>(v, kb, ke, c);
         const std::size_t now = count_touching(kb, ke);
         // room for every spring written here (grows rarely: the buffers are kept)
-        if (s.spring_written + now > s.next_springs.size())
-            s.next_springs.resize(std::max(s.spring_written + now, s.next_springs.size() + s.next_springs.size() / 4 + 64));
+        if (s.spring_written + now > s.next_springs.size()) {
+            // by a quarter, reserved exactly (resize alone would double the capacity)
+            const std::size_t grown = std::max(s.spring_written + now, s.next_springs.size() + s.next_springs.size() / 4 + 64);
+            s.next_springs.reserve(grown);
+            s.next_springs.resize(grown);
+        }
         const std::uint8_t* touching = touching_.data();
         std::uint8_t* had = pairs_.touched.data();
         const Vec3* old_spring = pairs_.segment(c).springs.data();

@@ -111,7 +111,7 @@ public:
         segments_.resize(1);  // keeps the first segment's storage
         auto& seg = segments_[0];
         seg.begin = 0;
-        if (seg.springs.size() < active) seg.springs.resize(active);
+        grow_springs(seg, active);
         // 2. both lists in canonical order (rows by first, each by second: every rebuild's):
         //    one merge of the old touched pairs into the new list
         std::size_t count = 0;
@@ -220,7 +220,7 @@ public:
             std::size_t c = 0;
             for (std::size_t k = bounds[s]; k < bounds[s + 1]; ++k) c += touched[k];
             if (!(in_place && s == 0)) {
-                if (seg.springs.size() < c) seg.springs.resize(c);
+                grow_springs(seg, c);
                 std::copy(all.begin() + static_cast<std::ptrdiff_t>(pos), all.begin() + static_cast<std::ptrdiff_t>(pos + c),
                           seg.springs.begin());
             }
@@ -271,6 +271,15 @@ public:
 
 private:
     std::vector<SpringSegment> segments_ = std::vector<SpringSegment>(1);
+    /// Room for n springs in a segment: by a quarter at least, with the capacity reserved
+    /// exactly (resize alone would double it, and the segments follow the threads' chunks,
+    /// whose bounds follow measured times: the memory held would depend on the run's timing).
+    static void grow_springs(SpringSegment& seg, std::size_t n) {
+        if (seg.springs.size() >= n) return;
+        const std::size_t grown = std::max(n, seg.springs.size() + seg.springs.size() / 4);
+        seg.springs.reserve(grown);
+        seg.springs.resize(grown);
+    }
     [[nodiscard]] static constexpr std::uint64_t pair_key(index_type i, index_type j) noexcept {
         return std::uint64_t{i} << 32 | j;
     }
