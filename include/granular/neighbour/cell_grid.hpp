@@ -259,72 +259,72 @@ private:
         // row by row (constant y and z) over the cells of [cb, ce)
         const std::size_t nx = dims_[0];
         for (std::size_t row = cb / nx; row * nx < ce; ++row) {
-          const int cy = static_cast<int>(row % dims_[1]), cz = static_cast<int>(row / dims_[1]);
-          const int x_end = static_cast<int>(std::min(nx, ce - row * nx));
-          for (int cx = static_cast<int>(row * nx < cb ? cb - row * nx : 0); cx < x_end; ++cx) {
-            const std::size_t c = static_cast<std::size_t>(cx) + nx * row;
-            if (cell_start_[c] == cell_start_[c + 1]) continue;
-            // neighbour cells adjacent in x are adjacent in memory: merge them into runs
-            const std::size_t count = Half ? forward_cells(cx, cy, cz, nb) : neighbour_cells(cx, cy, cz, nb);
-            std::size_t nruns = 0;
-            for (std::size_t k = 0; k < count; ++k) {
-                const std::size_t b = cell_start_[nb[k]], e = cell_start_[nb[k] + 1];
-                if (b == e) continue;
-                if (nruns > 0 && runs[nruns - 1].second == b) runs[nruns - 1].second = e;
-                else runs[nruns++] = {b, e};
-            }
-            const std::size_t cell_end = cell_start_[c + 1];
-            std::size_t in_runs = 0;
-            for (std::size_t k = 0; k < nruns; ++k) in_runs += runs[k].second - runs[k].first;
-            for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
-                // room for every candidate of q: each is written, and kept (o advances) if near
-                const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
-                if (used + candidates > out.size()) {  // rare: grow by a quarter (the buffer is kept)
-                    const std::size_t grown = std::max(out.size() + out.size() / 4, used + candidates + 64);
-                    out.reserve(grown);  // exactly: resize alone would double the capacity
-                    out.resize(grown);
+            const int cy = static_cast<int>(row % dims_[1]), cz = static_cast<int>(row / dims_[1]);
+            const int x_end = static_cast<int>(std::min(nx, ce - row * nx));
+            for (int cx = static_cast<int>(row * nx < cb ? cb - row * nx : 0); cx < x_end; ++cx) {
+                const std::size_t c = static_cast<std::size_t>(cx) + nx * row;
+                if (cell_start_[c] == cell_start_[c + 1]) continue;
+                // neighbour cells adjacent in x are adjacent in memory: merge them into runs
+                const std::size_t count = Half ? forward_cells(cx, cy, cz, nb) : neighbour_cells(cx, cy, cz, nb);
+                std::size_t nruns = 0;
+                for (std::size_t k = 0; k < count; ++k) {
+                    const std::size_t b = cell_start_[nb[k]], e = cell_start_[nb[k] + 1];
+                    if (b == e) continue;
+                    if (nruns > 0 && runs[nruns - 1].second == b) runs[nruns - 1].second = e;
+                    else runs[nruns++] = {b, e};
                 }
-                Pair* o = out.data() + used;
-                const index i = sorted[q];
-                const float xi = px[q], yi = py[q], zi = pz[q];
-                const float ri = pr[q] + skin_f;
-                auto test = [&](std::size_t q2) {
-                    const index j = sorted[q2];
-                    const float dx = wrapped_difference<(Periodic & 1u) != 0>(xi - px[q2], Lf[0], hf[0]);
-                    const float dy = wrapped_difference<(Periodic & 2u) != 0>(yi - py[q2], Lf[1], hf[1]);
-                    const float dz = wrapped_difference<(Periodic & 4u) != 0>(zi - pz[q2], Lf[2], hf[2]);
-                    const float rc = ri + pr[q2];
-                    const float e = dx * dx + dy * dy + dz * dz - rc * rc;
-                    bool near = e < 0.0f;
-                    if (std::abs(e) <= band) [[unlikely]]
-                        near = exact_.near<Periodic>(i, j);
-                    // branch-free append: about one candidate in eight is kept
-                    if constexpr (Half) {
-                        *o = {std::min(i, j), std::max(i, j)};
-                        o += near ? 1 : 0;
-                    } else {
-                        *o = {i, j};  // half of the candidates have j < i
-                        o += ((j > i) & near) ? 1 : 0;
+                const std::size_t cell_end = cell_start_[c + 1];
+                std::size_t in_runs = 0;
+                for (std::size_t k = 0; k < nruns; ++k) in_runs += runs[k].second - runs[k].first;
+                for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
+                    // room for every candidate of q: each is written, and kept (o advances) if near
+                    const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
+                    if (used + candidates > out.size()) {  // rare: grow by a quarter (the buffer is kept)
+                        const std::size_t grown = std::max(out.size() + out.size() / 4, used + candidates + 64);
+                        out.reserve(grown);  // exactly: resize alone would double the capacity
+                        out.resize(grown);
                     }
-                };
+                    Pair* o = out.data() + used;
+                    const index i = sorted[q];
+                    const float xi = px[q], yi = py[q], zi = pz[q];
+                    const float ri = pr[q] + skin_f;
+                    auto test = [&](std::size_t q2) {
+                        const index j = sorted[q2];
+                        const float dx = wrapped_difference<(Periodic & 1u) != 0>(xi - px[q2], Lf[0], hf[0]);
+                        const float dy = wrapped_difference<(Periodic & 2u) != 0>(yi - py[q2], Lf[1], hf[1]);
+                        const float dz = wrapped_difference<(Periodic & 4u) != 0>(zi - pz[q2], Lf[2], hf[2]);
+                        const float rc = ri + pr[q2];
+                        const float e = dx * dx + dy * dy + dz * dz - rc * rc;
+                        bool near = e < 0.0f;
+                        if (std::abs(e) <= band) [[unlikely]]
+                            near = exact_.near<Periodic>(i, j);
+                        // branch-free append: about one candidate in eight is kept
+                        if constexpr (Half) {
+                            *o = {std::min(i, j), std::max(i, j)};
+                            o += near ? 1 : 0;
+                        } else {
+                            *o = {i, j};  // half of the candidates have j < i
+                            o += ((j > i) & near) ? 1 : 0;
+                        }
+                    };
 #if defined(__AVX512F__)
-                if constexpr (Half) {
-                    // 16 candidates per vector, the scalar test's operations in its order
-                    // (no contraction: -ffp-contract=off), so the same pairs
-                    const RangeTest16<Periodic> t16{sorted, px, py, pz, pr, i, xi, yi, zi, ri, Lf, hf, band};
-                    o = t16(q + 1, cell_end, o, exact_);
-                    for (std::size_t k = 0; k < nruns; ++k) o = t16(runs[k].first, runs[k].second, o, exact_);
-                    used = static_cast<std::size_t>(o - out.data());
-                    continue;
-                }
+                    if constexpr (Half) {
+                        // 16 candidates per vector, the scalar test's operations in its order
+                        // (no contraction: -ffp-contract=off), so the same pairs
+                        const RangeTest16<Periodic> t16{sorted, px, py, pz, pr, i, xi, yi, zi, ri, Lf, hf, band};
+                        o = t16(q + 1, cell_end, o, exact_);
+                        for (std::size_t k = 0; k < nruns; ++k) o = t16(runs[k].first, runs[k].second, o, exact_);
+                        used = static_cast<std::size_t>(o - out.data());
+                        continue;
+                    }
 #endif
-                if constexpr (Half)
-                    for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
-                for (std::size_t k = 0; k < nruns; ++k)
-                    for (std::size_t q2 = runs[k].first; q2 < runs[k].second; ++q2) test(q2);
-                used = static_cast<std::size_t>(o - out.data());
+                    if constexpr (Half)
+                        for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
+                    for (std::size_t k = 0; k < nruns; ++k)
+                        for (std::size_t q2 = runs[k].first; q2 < runs[k].second; ++q2) test(q2);
+                    used = static_cast<std::size_t>(o - out.data());
+                }
             }
-          }
         }
         out.used = used;
     }
