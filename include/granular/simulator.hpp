@@ -47,6 +47,7 @@
 #include "granular/particles.hpp"
 #include "granular/select.hpp"
 #include "granular/team_barrier.hpp"
+#include "granular/vector_growth.hpp"
 
 namespace granular {
 
@@ -1267,12 +1268,9 @@ private:
         mark_touching<Periodic>(v, kb, ke, c);
         const std::size_t now = count_touching(kb, ke);
         // room for every spring written here (grows rarely: the buffers are kept)
-        if (s.spring_written + now > s.next_springs.size()) {
-            // by a quarter, reserved exactly (resize alone would double the capacity)
-            const std::size_t grown = std::max(s.spring_written + now, s.next_springs.size() + s.next_springs.size() / 4 + 64);
-            s.next_springs.reserve(grown);
-            s.next_springs.resize(grown);
-        }
+        if (s.spring_written + now > s.next_springs.size())  // by a quarter, reserved exactly
+            resize_exactly(s.next_springs,
+                           std::max(s.spring_written + now, s.next_springs.size() + s.next_springs.size() / 4 + 64));
         const std::uint8_t* touching = touching_.data();
         std::uint8_t* had = pairs_.touched.data();
         const Vec3* old_spring = pairs_.segment(c).springs.data();

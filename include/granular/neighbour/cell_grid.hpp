@@ -22,6 +22,7 @@
 #include "granular/neighbour/pair_list.hpp"
 #include "granular/particles.hpp"
 #include "granular/select.hpp"
+#include "granular/vector_growth.hpp"
 
 namespace granular {
 
@@ -169,50 +170,46 @@ private:
             const double nz = slab_count(z), nnext = next < nslabs ? slab_count(next) : 0.0;
             return nz * (4.5 * nz + 9.0 * nnext) / static_cast<double>(per_slab) + 2.0 * nz;
         };
-        double total = 0.0;
-        for (std::size_t z = 0; z < nslabs; ++z) total += slab_work(z);
+        // before[z]: the model's work of slabs [0, z)
+        std::vector<double> before(nslabs + 1, 0.0);
+        for (std::size_t z = 0; z < nslabs; ++z) before[z + 1] = before[z] + slab_work(z);
+        const double total = before[nslabs];
+        auto boundary = [&](std::size_t k) { return total * static_cast<double>(k) / static_cast<double>(parts); };
         if (parts > 1 && parts >= nslabs) parts = nslabs;
         part_begin_.assign(parts + 1, ncells_);
         part_begin_[0] = 0;
         std::size_t k = 1;
         if (parts == nslabs)
             for (; k < parts; ++k) part_begin_[k] = k * per_slab;
-        double before = 0.0;  // work of the slabs below z
         for (std::size_t z = 0; z < nslabs && k < parts; ++z) {
             const double w = slab_work(z);
             // parts whose boundary lies in this slab: at the cell where the slab's particle
             // count reaches the boundary's share of its work
-            while (k < parts && before + w >= total * static_cast<double>(k) / static_cast<double>(parts)) {
-                const double f = w > 0.0 ? (total * static_cast<double>(k) / static_cast<double>(parts) - before) / w : 0.0;
+            for (; k < parts && before[z] + w >= boundary(k); ++k) {
+                const double f = w > 0.0 ? (boundary(k) - before[z]) / w : 0.0;
                 const auto first = static_cast<double>(cell_start_[z * per_slab]);
                 const auto target = static_cast<PairList::index_type>(std::llround(first + f * slab_count(z)));
                 const auto* b = cell_start_.data() + z * per_slab;
                 const auto* c = std::lower_bound(b, b + per_slab, target);
                 part_begin_[k] = std::max(part_begin_[k - 1], static_cast<std::size_t>(c - cell_start_.data()));
-                ++k;
             }
-            before += w;
         }
         for (; k < parts; ++k) part_begin_[k] = ncells_;
         // buffers: the expected pairs shared by work (a part's pairs are found in its cells)
-        found_.resize(parts);
-        part_share_.resize(parts);
-        double start = 0.0;
-        std::size_t z = 0;
         auto work_before = [&](std::size_t cell) {  // the model's work of cells [0, cell)
-            for (; z < nslabs && (z + 1) * per_slab <= cell; ++z) start += slab_work(z);
-            if (z >= nslabs) return start;
+            const std::size_t z = cell / per_slab;
+            if (z >= nslabs) return total;
             const double n = slab_count(z);
             const double f = n > 0.0 ? static_cast<double>(cell_start_[cell] - cell_start_[z * per_slab]) / n : 0.0;
-            return start + f * slab_work(z);
+            return before[z] + f * slab_work(z);
         };
-        double lo = 0.0;
+        found_.resize(parts);
+        part_share_.resize(parts);
         for (std::size_t q = 0; q < parts; ++q) {
-            const double hi = work_before(part_begin_[q + 1]);
+            const double lo = work_before(part_begin_[q]), hi = work_before(part_begin_[q + 1]);
             part_share_[q] = total > 0.0 ? (hi - lo) / total : 1.0 / static_cast<double>(parts);
             found_[q].clear();
             found_[q].reserve(part_reserve(q, expected));
-            lo = hi;
         }
     }
 
@@ -280,9 +277,7 @@ private:
                     // room for every candidate of q: each is written, and kept (o advances) if near
                     const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
                     if (used + candidates > out.size()) {  // rare: grow by a quarter (the buffer is kept)
-                        const std::size_t grown = std::max(out.size() + out.size() / 4, used + candidates + 64);
-                        out.reserve(grown);  // exactly: resize alone would double the capacity
-                        out.resize(grown);
+                        resize_exactly(out, std::max(out.size() + out.size() / 4, used + candidates + 64));
                     }
                     Pair* o = out.data() + used;
                     const index i = sorted[q];

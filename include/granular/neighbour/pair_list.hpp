@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "granular/vec3.hpp"
+#include "granular/vector_growth.hpp"
 
 namespace granular {
 
@@ -271,14 +272,10 @@ public:
 
 private:
     std::vector<SpringSegment> segments_ = std::vector<SpringSegment>(1);
-    /// Room for n springs in a segment: by a quarter at least, with the capacity reserved
-    /// exactly (resize alone would double it, and the segments follow the threads' chunks,
-    /// whose bounds follow measured times: the memory held would depend on the run's timing).
+    /// Room for n springs in a segment: by a quarter at least, reserved exactly (the segments
+    /// follow the threads' chunks; vector_growth.hpp).
     static void grow_springs(SpringSegment& seg, std::size_t n) {
-        if (seg.springs.size() >= n) return;
-        const std::size_t grown = std::max(n, seg.springs.size() + seg.springs.size() / 4);
-        seg.springs.reserve(grown);
-        seg.springs.resize(grown);
+        if (seg.springs.size() < n) resize_exactly(seg.springs, std::max(n, seg.springs.size() + seg.springs.size() / 4));
     }
     [[nodiscard]] static constexpr std::uint64_t pair_key(index_type i, index_type j) noexcept {
         return std::uint64_t{i} << 32 | j;
