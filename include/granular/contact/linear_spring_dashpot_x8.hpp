@@ -46,20 +46,19 @@ template <bool Periodic>
     }
     return d;
 }
-// The gathers, conversions and square roots take an explicit zero source (the unmasked intrinsics start from
-// an undefined register, which GCC 12 reports as maybe-uninitialized where they are inlined).
-[[gnu::always_inline]] inline __m512d gather(const double* a, __m512i index) noexcept {
-    return _mm512_mask_i64gather_pd(_mm512_setzero_pd(), 0xff, index, a, 8);
+// The "gathers" are eight scalar loads put into one register, not the AVX-512 gather
+// instructions: on the AMD Zen 4 VM of the sixteenth session (docs/performance.md) the kernel
+// ran 1.2-2.4x faster so (micro_contact_kernel, pair_contact_x8, three alternations), as the
+// four-lane kernel did on Zen 3 (lanes_x4.hpp). The same values reach the lanes either way.
+/// a[index[0..7]] (the indices in memory).
+[[gnu::always_inline]] inline __m512d gather(const double* a, const std::uint32_t* index) noexcept {
+    return _mm512_set_pd(a[index[7]], a[index[6]], a[index[5]], a[index[4]], a[index[3]], a[index[2]], a[index[1]],
+                         a[index[0]]);
 }
-[[gnu::always_inline]] inline __m512d gather(const double* a, __m256i index) noexcept {
-    return _mm512_mask_i32gather_pd(_mm512_setzero_pd(), 0xff, index, a, 8);
-}
-[[gnu::always_inline]] inline __m256i gather_int(const void* a, __m512i index) noexcept {
-    return _mm512_mask_i64gather_epi32(_mm256_setzero_si256(), 0xff, index, a, 4);
-}
-/// Eight unsigned 32-bit indices widened to 64 bits.
-[[gnu::always_inline]] inline __m512i widen(const std::uint32_t* a) noexcept {
-    return _mm512_maskz_cvtepu32_epi64(0xff, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a)));
+/// a[index[0..7]] as eight 32-bit lanes.
+[[gnu::always_inline]] inline __m256i gather_int(const int* a, const std::uint32_t* index) noexcept {
+    return _mm256_set_epi32(a[index[7]], a[index[6]], a[index[5]], a[index[4]], a[index[3]], a[index[2]], a[index[1]],
+                            a[index[0]]);
 }
 /// a.x b.x + a.y b.y + a.z b.z, left to right (vec3.hpp dot).
 [[gnu::always_inline]] inline __m512d dot(__m512d ax, __m512d ay, __m512d az, __m512d bx, __m512d by,
@@ -73,6 +72,8 @@ template <bool Periodic>
     cy = _mm512_sub_pd(_mm512_mul_pd(az, bx), _mm512_mul_pd(ax, bz));
     cz = _mm512_sub_pd(_mm512_mul_pd(ax, by), _mm512_mul_pd(ay, bx));
 }
+// The square root takes an explicit zero source (the unmasked intrinsic starts from an
+// undefined register, which GCC 12 reports as maybe-uninitialized where it is inlined).
 [[gnu::always_inline]] inline __m512d sqrt(__m512d a) noexcept { return _mm512_maskz_sqrt_pd(0xff, a); }
 [[gnu::always_inline]] inline __m512i sign_bit() noexcept { return _mm512_set1_epi64(static_cast<long long>(1ULL << 63)); }
 /// -a, as the scalar unary minus (the sign bit flipped).
@@ -101,7 +102,7 @@ template <unsigned Periodic>
     using parameters = LinearSpringDashpot::parameters;
     static_assert(std::is_standard_layout_v<parameters> && sizeof(parameters) == 5 * sizeof(double),
                   "the parameter gather reads k_n, gamma_n, k_t, gamma_t, mu as five doubles");
-    const __m512i i = widen(first), j = widen(second);
+    const std::uint32_t *i = first, *j = second;
     // geometry (Simulator::pair_contact)
     const __m512d dx = wrap<(Periodic & 1u) != 0>(_mm512_sub_pd(gather(v.x, i), gather(v.x, j)), v.period[0], v.half_period[0]);
     const __m512d dy = wrap<(Periodic & 2u) != 0>(_mm512_sub_pd(gather(v.y, i), gather(v.y, j)), v.period[1], v.half_period[1]);
@@ -132,7 +133,10 @@ template <unsigned Periodic>
     const bool uniform = _mm256_movemask_epi8(_mm256_cmpeq_epi32(row, _mm256_set1_epi32(_mm256_extract_epi32(row, 0)))) == -1;
     const double* first_row = table + _mm256_extract_epi32(row, 0);
     auto parameter = [&](int field) {
-        return uniform ? _mm512_set1_pd(first_row[field]) : gather(table + field, row);
+        if (uniform) return _mm512_set1_pd(first_row[field]);
+        alignas(32) std::uint32_t rows[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(rows), row);
+        return gather(table + field, rows);
     };
     const __m512d kn = parameter(0), gn = parameter(1), kt = parameter(2), gt = parameter(3), mu = parameter(4);
     // ContactLaw::evaluate, LinearNormal<non_negative>::magnitude

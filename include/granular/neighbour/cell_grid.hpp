@@ -236,6 +236,13 @@ private:
         for (auto& f : found_) f.resize(f.used);  // shrinks: no reallocation
     }
 
+    /// Pairs of room the scan keeps past a grain's candidates: the AVX-512 test stores two
+    /// whole vectors of 8 pairs after the last pair it keeps (RangeTest16).
+#if defined(__AVX512F__)
+    static constexpr std::size_t store_slack = 16;
+#else
+    static constexpr std::size_t store_slack = 0;
+#endif
     /// Candidate pairs of cells [cb, ce). Full stencil: particle q against the 27
     /// neighbour cells, kept when j > i. Half stencil: against the rest of its own cell and
     /// the 13 forward cells, so each pair of particles is tested once.
@@ -274,8 +281,9 @@ private:
                 std::size_t in_runs = 0;
                 for (std::size_t k = 0; k < nruns; ++k) in_runs += runs[k].second - runs[k].first;
                 for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
-                    // room for every candidate of q: each is written, and kept (o advances) if near
-                    const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0);
+                    // room for every candidate of q: each is written, and kept (o advances) if near;
+                    // the vector test also writes whole vectors of 8 pairs past its last kept one
+                    const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0) + store_slack;
                     if (used + candidates > out.size()) {  // rare: grow by a quarter (the buffer is kept)
                         resize_exactly(out, std::max(out.size() + out.size() / 4, used + candidates + 64));
                     }
@@ -583,9 +591,13 @@ private:
                                                       ((near >> 6) & 0xC0u));
                 const auto n1 = static_cast<__mmask8>(((near >> 2) & 0x3u) | ((near >> 4) & 0xCu) | ((near >> 6) & 0x30u) |
                                                       ((near >> 8) & 0xC0u));
-                _mm512_mask_compressstoreu_epi64(o, n0, p0);
+                // compressed in registers and stored whole (the scan keeps room for 16 more
+                // pairs, store_slack): a compress with a memory operand is microcoded on AMD
+                // Zen 4, where a whole build took 1.6-2.4x as long with it (micro_neighbour_build,
+                // sixteenth session, docs/performance.md)
+                _mm512_storeu_si512(o, _mm512_maskz_compress_epi64(n0, p0));
                 o += __builtin_popcount(n0);
-                _mm512_mask_compressstoreu_epi64(o, n1, p1);
+                _mm512_storeu_si512(o, _mm512_maskz_compress_epi64(n1, p1));
                 o += __builtin_popcount(n1);
             }
             return o;
