@@ -23,6 +23,7 @@
 #endif
 
 #include "granular/contact/contact_law.hpp"
+#include "granular/contact/lanes_x4.hpp"
 #include "granular/contact/pair_contact.hpp"
 
 namespace granular {
@@ -50,10 +51,9 @@ template <bool Periodic>
 // instructions: on the AMD Zen 4 VM of the sixteenth session (docs/performance.md) the kernel
 // ran 1.2-2.4x faster so (micro_contact_kernel, pair_contact_x8, three alternations), as the
 // four-lane kernel did on Zen 3 (lanes_x4.hpp). The same values reach the lanes either way.
-/// a[index[0..7]] (the indices in memory).
+/// a[index[0..7]] (the indices in memory): two of the four-lane kernel's loads.
 [[gnu::always_inline]] inline __m512d gather(const double* a, const std::uint32_t* index) noexcept {
-    return _mm512_set_pd(a[index[7]], a[index[6]], a[index[5]], a[index[4]], a[index[3]], a[index[2]], a[index[1]],
-                         a[index[0]]);
+    return _mm512_insertf64x4(_mm512_castpd256_pd512(detail_x4::gather(a, index)), detail_x4::gather(a, index + 4), 1);
 }
 /// a[index[0..7]] as eight 32-bit lanes.
 [[gnu::always_inline]] inline __m256i gather_int(const int* a, const std::uint32_t* index) noexcept {
@@ -132,12 +132,9 @@ template <unsigned Periodic>
     // one material pair in all lanes (a one-species flow, or a run of equal pairs): broadcast
     const bool uniform = _mm256_movemask_epi8(_mm256_cmpeq_epi32(row, _mm256_set1_epi32(_mm256_extract_epi32(row, 0)))) == -1;
     const double* first_row = table + _mm256_extract_epi32(row, 0);
-    auto parameter = [&](int field) {
-        if (uniform) return _mm512_set1_pd(first_row[field]);
-        alignas(32) std::uint32_t rows[8];
-        _mm256_store_si256(reinterpret_cast<__m256i*>(rows), row);
-        return gather(table + field, rows);
-    };
+    alignas(32) std::uint32_t rows[8];  // a mixed batch's rows, for its parameters' loads
+    if (!uniform) _mm256_store_si256(reinterpret_cast<__m256i*>(rows), row);
+    auto parameter = [&](int field) { return uniform ? _mm512_set1_pd(first_row[field]) : gather(table + field, rows); };
     const __m512d kn = parameter(0), gn = parameter(1), kt = parameter(2), gt = parameter(3), mu = parameter(4);
     // ContactLaw::evaluate, LinearNormal<non_negative>::magnitude
     const __m512d vn = dot(vrx, vry, vrz, nx, ny, nz);
