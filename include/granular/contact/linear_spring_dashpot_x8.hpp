@@ -51,9 +51,12 @@ template <bool Periodic>
 // instructions: on the AMD Zen 4 VM of the sixteenth session (docs/performance.md) the kernel
 // ran 1.2-2.4x faster so (micro_contact_kernel, pair_contact_x8, three alternations), as the
 // four-lane kernel did on Zen 3 (lanes_x4.hpp). The same values reach the lanes either way.
-/// a[index[0..7]] (the indices in memory): two of the four-lane kernel's loads.
+/// a[index[0..7]] (the indices in memory): two of the four-lane kernel's loads. (The zero-masked
+/// insert with every lane kept is the same instruction as _mm512_insertf64x4; that one's
+/// undefined pass-through draws a false -Wmaybe-uninitialized from GCC 12 at -O1.)
 [[gnu::always_inline]] inline __m512d gather(const double* a, const std::uint32_t* index) noexcept {
-    return _mm512_insertf64x4(_mm512_castpd256_pd512(detail_x4::gather(a, index)), detail_x4::gather(a, index + 4), 1);
+    return _mm512_maskz_insertf64x4(__mmask8{0xFF}, _mm512_castpd256_pd512(detail_x4::gather(a, index)),
+                                    detail_x4::gather(a, index + 4), 1);
 }
 /// a[index[0..7]] as eight 32-bit lanes.
 [[gnu::always_inline]] inline __m256i gather_int(const int* a, const std::uint32_t* index) noexcept {
