@@ -662,7 +662,9 @@ TEST_CASE("Time average: mean and block-averaged standard error", "[cg][time]") 
   const auto i = static_cast<Eigen::Index>(r.grid.size() / 2 + 3);
   REQUIRE(r.mean.rho(i) > 0);
   CHECK(r.mean.Vx(i) == Approx(2.75).epsilon(1e-12));
-  CHECK(r.se.Vx(i) == Approx(0.75).epsilon(1e-12));
+  // exactly: 6.75/12 = 0.5625 is exact and its square root is 0.75 (a correctly rounded sqrt;
+  // Eigen's AVX-512 fast-math .sqrt() gave 0.75000000000000011)
+  CHECK(r.se.Vx(i) == 0.75);
   CHECK(r.se.c(i) == Approx(0.0).margin(1e-14));
   CHECK(r.mean.T_per_mass(i) == Approx(2.9375 / 3).epsilon(1e-10));
   const Fields one = derive_fields(cg.moments(P.spans()));

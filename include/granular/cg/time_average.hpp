@@ -217,7 +217,10 @@ class BasicTimeAverage {
       const double B = static_cast<double>(blocks_);
       for (const auto& info : F::table) {
         Eigen::ArrayXd& a = out.se.*(info.member);
-        a = (a / (B * (B - 1.0))).sqrt();
+        // std::sqrt per cell, not Eigen's .sqrt(): with AVX-512, Eigen 3.4's packet sqrt under its
+        // default EIGEN_FAST_MATH is rsqrt14 and two Newton steps (not correctly rounded:
+        // sqrt(0.5625) = 0.75000000000000011; sqrt(inf) = NaN; below DBL_MIN, 0)
+        a = (a / (B * (B - 1.0))).unaryExpr([](double v) { return std::sqrt(v); });
       }
     }
     return out;
