@@ -18,7 +18,11 @@ namespace {
 template <class F>
 SteadyStateDetector feed(F f, double dt, double t_max, SteadyStateOptions o, std::size_t quantities = 1) {
     std::vector<std::string> names;
-    for (std::size_t k = 0; k < quantities; ++k) names.push_back("q" + std::to_string(k));
+    for (std::size_t k = 0; k < quantities; ++k) {
+        std::string name = "q";  // appended: "q" + std::to_string(k) draws GCC 12's false -Wrestrict
+        name += std::to_string(k);
+        names.push_back(name);
+    }
     SteadyStateDetector d(names, dt, o);
     const auto n = static_cast<long>(std::llround(t_max / dt));
     for (long i = 1; i <= n; ++i) {

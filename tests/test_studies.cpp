@@ -9,7 +9,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -274,7 +273,11 @@ TEST_CASE("study records: exact round trip, truncated files rejected, version ma
     CHECK_THROWS_WITH(Record::read(dir + "/cut.json"), Catch::Contains("cut.json"));
     // granular::version_string is the project version of the top CMakeLists.txt
     const std::string cmake = slurp(std::string(GRANULAR_SOURCE_DIR) + "/CMakeLists.txt");
-    std::smatch m;
-    REQUIRE(std::regex_search(cmake, m, std::regex(R"(project\(granular VERSION ([0-9.]+))")));
-    CHECK(m[1].str() == granular::version_string);
+    const std::string key = "project(granular VERSION ";
+    const std::size_t at = cmake.find(key);
+    REQUIRE(at != std::string::npos);
+    const std::size_t from = at + key.size(), to = cmake.find_first_not_of("0123456789.", from);
+    REQUIRE(to != std::string::npos);
+    REQUIRE(to > from);
+    CHECK(cmake.substr(from, to - from) == granular::version_string);
 }

@@ -21,6 +21,7 @@
 //     else dense.
 // The critical angle of the supported state is where D_b crosses support_dilution, by linear
 // interpolation between the two bracketing angles (critical_angle()).
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <limits>
@@ -117,8 +118,15 @@ inline RegimeMetrics classify_regime(const cg::CoarseGrainedFields& f, const Reg
     m.mean_vx = mass > 0 ? px / mass : 0.0;
     m.roll_strength = mass > 0 && m.mean_vx != 0 ? std::sqrt(tr / mass) / std::abs(m.mean_vx) : 0.0;
     const Eigen::ArrayXd psi = cg::stream_function(g, f.mean);
-    m.psi_min = psi.size() ? psi.minCoeff() : 0.0;
-    m.psi_max = psi.size() ? psi.maxCoeff() : 0.0;
+    // std::minmax_element rather than minCoeff/maxCoeff: Eigen's AVX-512 min/max packets draw
+    // GCC 12's false -Wmaybe-uninitialized (its intrinsics' undefined pass-through)
+    if (psi.size()) {
+        const auto [lo, hi] = std::minmax_element(psi.data(), psi.data() + psi.size());
+        m.psi_min = *lo;
+        m.psi_max = *hi;
+    } else {
+        m.psi_min = m.psi_max = 0.0;
+    }
     // 4. decision
     m.rolls = m.roll_strength >= k.roll_ratio;
     if (std::abs(m.mean_vx) < k.arrested_velocity) m.regime = Regime::arrested;

@@ -486,8 +486,13 @@ inline bool run_plot(const std::string& script, const std::vector<std::string>& 
         for (char ch : a) r += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
         return r + "'";
     };
-    std::string cmd = "/usr/bin/python3 " + q(script);
-    for (const auto& a : args) cmd += " " + q(a);
+    // appended piece by piece: `" " + q(a)` draws a false -Wrestrict from GCC 12's <string>
+    std::string cmd = "/usr/bin/python3 ";
+    cmd += q(script);
+    for (const auto& a : args) {
+        cmd += ' ';
+        cmd += q(a);
+    }
     if (!fs::exists(script) || !fs::exists("/usr/bin/python3")) {
         fmt::print(stderr, "plot skipped ({} or /usr/bin/python3 missing); run: {}\n", script, cmd);
         return false;
