@@ -19,6 +19,10 @@
 #include "support/settling_bed.hpp"
 #include "support/simulator_checks.hpp"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 using namespace granular;
 
 using testing::check_fault_kicked_ahead;

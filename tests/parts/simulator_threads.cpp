@@ -3,19 +3,13 @@
 // against the serial or straightforward run, bit for bit.
 #include <catch2/catch.hpp>
 
-#include <algorithm>
-#include <chrono>
-
 #include <cmath>
 #include <limits>
-#include <map>
-#include <random>
 #include <utility>
 #include <vector>
 
 #include <granular/bench_state.hpp>
 #include <granular/chute.hpp>
-#include <granular/random.hpp>
 
 #include "../../benchmarks/chute_cell.hpp"
 #include "../support/settling_bed.hpp"
