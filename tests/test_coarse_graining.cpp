@@ -9,6 +9,7 @@
 #include <cmath>
 #include <concepts>
 #include <fstream>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <span>
@@ -18,8 +19,13 @@
 #include <utility>
 #include <vector>
 
+#include "support/array_reductions.hpp"
+
 using namespace granular::cg;
 using Catch::Matchers::Contains;
+using granular::testing::max_abs;
+using granular::testing::max_of;
+using granular::testing::mean_of;
 constexpr double pi = std::numbers::pi;
 
 namespace {
@@ -347,9 +353,9 @@ TEST_CASE("Periodic box: box average of the volume fraction equals N V_p / V_box
   }
   SECTION("YZ and XYZ grids: grid average (trapezoid on a periodic grid, c/h = 8)") {
     CoarseGrainer<YZ, Lucy> yz(box, {2.0, 0.25});
-    CHECK(derive_fields(yz.moments(P.spans())).c.mean() == Approx(expected).epsilon(1e-4));
+    CHECK(mean_of(derive_fields(yz.moments(P.spans())).c) == Approx(expected).epsilon(1e-4));
     CoarseGrainer<XYZ, Lucy> xyz(box, {2.0, 0.25});
-    CHECK(derive_fields(xyz.moments(P.spans())).c.mean() == Approx(expected).epsilon(1e-4));
+    CHECK(mean_of(derive_fields(xyz.moments(P.spans())).c) == Approx(expected).epsilon(1e-4));
   }
 }
 
@@ -368,10 +374,10 @@ TEST_CASE("Rigid translation gives zero temperature", "[cg][temperature]") {
   CoarseGrainer<YZ, Lucy> cg(Domain::chute(20, 40, 12), {2.25, 0.25});
   const Fields f = derive_fields(cg.moments(P.spans()));
   const double scale = 0.5 * 3.4 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);  // ½ m_L |v|²
-  CHECK(f.T.abs().maxCoeff() <= 1e-13 * scale);
-  CHECK(f.T_S.abs().maxCoeff() <= 1e-13 * scale);
-  CHECK(f.T_L.abs().maxCoeff() <= 1e-13 * scale);
-  CHECK(f.T_per_mass.abs().maxCoeff() <= 1e-13 * scale);
+  CHECK(max_abs(f.T) <= 1e-13 * scale);
+  CHECK(max_abs(f.T_S) <= 1e-13 * scale);
+  CHECK(max_abs(f.T_L) <= 1e-13 * scale);
+  CHECK(max_abs(f.T_per_mass) <= 1e-13 * scale);
   for (Eigen::Index i = 0; i < f.rho.size(); ++i)
     if (f.rho(i) > 0) {
       REQUIRE(f.Vx(i) == Approx(v[0]).epsilon(1e-13));
@@ -873,8 +879,8 @@ Particles random_mixture(std::uint32_t seed, int count, double L, double W, doub
 
 /// max |a − b| / max |b|.
 double scaled_difference(const Eigen::ArrayXd& a, const Eigen::ArrayXd& b) {
-  const double scale = b.abs().maxCoeff();
-  return scale > 0 ? (a - b).abs().maxCoeff() / scale : (a - b).abs().maxCoeff();
+  const double scale = max_abs(b), difference = max_abs(a - b);
+  return scale > 0 ? difference / scale : difference;
 }
 
 }  // namespace
@@ -929,7 +935,7 @@ TEST_CASE("Reduced policies give the corresponding fields of the full policy", "
     const Fields f = derive_fields(full.moments(P.spans()));
     const DensityFields::Values d = derive_fields(dens.moments(P.spans()));
     const MomentumFields::Values m = derive_fields(mom.moments(P.spans()));
-    REQUIRE(f.n.maxCoeff() > 0);
+    REQUIRE(max_of(f.n) > 0);
     // S and L are summed separately by the full policy: equal up to round-off
     CHECK(scaled_difference(d.n, f.n) <= 1e-14);
     CHECK(scaled_difference(d.c, f.c) <= 1e-14);
@@ -1110,4 +1116,16 @@ TEST_CASE("Invalid parameters throw std::invalid_argument naming parameter, valu
   CHECK_THROWS_WITH(SteadyStateMonitor(1, 0), Contains("window = 0"));
   CHECK_THROWS_WITH(particle_mass_flow_rate(P.spans(), 0.0), Contains("L = 0"));
   CHECK_THROWS_AS(TimeAverage(cg).result(), std::logic_error);
+}
+
+TEST_CASE("Test support: array reductions against hand values, NaN propagated", "[cg][support]") {
+  Eigen::ArrayXXd a(2, 3);
+  a << 1.0, -4.0, 2.0, 0.5, 3.0, -1.5;
+  CHECK(max_abs(a) == 4.0);
+  CHECK(max_of(a) == 3.0);
+  CHECK(mean_of(a) == 1.0 / 6.0);  // (1 - 4 + 2 + 0.5 + 3 - 1.5) / 6, exact sums
+  a(1, 2) = std::numeric_limits<double>::quiet_NaN();
+  CHECK(std::isnan(max_abs(a)));  // so CHECK(max_abs(x) <= tol) fails on a NaN
+  CHECK(std::isnan(max_of(a)));
+  CHECK(std::isnan(mean_of(Eigen::ArrayXd())));
 }

@@ -19,10 +19,12 @@
 #include <string>
 #include <vector>
 
+#include "support/array_reductions.hpp"
 #include "support/refused.hpp"
 
 namespace kt = granular::kinetic_theory;
 using kt::Coefficients;
+using granular::testing::mean_of;
 
 namespace {
 
@@ -560,7 +562,7 @@ TEST_CASE("different materials: (5.21) integrated along z against a closed form"
   kt::Field Xm = kt::Field::Constant(ny, nz, 0.1);
   const auto solved = kt::predict_segregation(grid, w, c, n, Xm, model);
   CHECK(std::abs(solved.residual) < 1e-8);
-  CHECK((solved.X.mean() - 0.1) == Approx(0.0).margin(2e-3));  // n uniform; edge cells weigh half
+  CHECK((mean_of(solved.X) - 0.1) == Approx(0.0).margin(2e-3));  // n uniform; edge cells weigh half
 }
 
 TEST_CASE("finite-difference gradients and the diffusion-velocity field", "[kt][fields]") {
