@@ -184,11 +184,52 @@ void check_per_grain_steps() {
         CHECK(std::abs(moved.z - drift[i].z) <= tolerance);
     }
 }
+/// KickingIntegrator: end_particle and begin_kick_particle are v += t (1/m) F, w += t (1/I) T
+/// with the declared times, bit for bit (the simulator's end pass computes that form in
+/// registers instead of calling them).
+template <class I>
+void check_kick_form() {
+    static_assert(KickingIntegrator<I>);
+    const I integ{};
+    const double dt = 1e-3;
+    const std::size_t n = 301;
+    ParticleData p = random_grains(n);
+    const ParticleData before = p;
+    const ParticleColumns c = p.columns();
+    auto expect_kick = [&](const ParticleData& from, double t, std::size_t i) {
+        const double im = from.inv_mass[i], ii = from.inv_inertia[i];
+        CHECK(p.vx[i] == from.vx[i] + t * im * from.fx[i]);
+        CHECK(p.vy[i] == from.vy[i] + t * im * from.fy[i]);
+        CHECK(p.vz[i] == from.vz[i] + t * im * from.fz[i]);
+        CHECK(p.wx[i] == from.wx[i] + t * ii * from.tx[i]);
+        CHECK(p.wy[i] == from.wy[i] + t * ii * from.ty[i]);
+        CHECK(p.wz[i] == from.wz[i] + t * ii * from.tz[i]);
+    };
+    for (std::size_t i = 0; i < n; ++i) integ.end_particle(c, i, dt);
+    for (std::size_t i = 0; i < n; ++i) expect_kick(before, I::end_kick_time(dt), i);
+    const ParticleData ended = p;
+    for (std::size_t i = 0; i < n; ++i) integ.begin_kick_particle(c, i, dt);
+    if constexpr (I::begins_with_kick) {
+        for (std::size_t i = 0; i < n; ++i) expect_kick(ended, I::begin_kick_time(dt), i);
+    } else {
+        CHECK((p.vx == ended.vx));
+        CHECK((p.wz == ended.wz));
+    }
+    // nothing else changed
+    CHECK((p.x == before.x));
+    CHECK((p.fx == before.fx));
+    CHECK((p.tz == before.tz));
+}
 } // namespace
 
 TEST_CASE("the integrators' per-grain steps match their ranged steps and bound the next drift", "[integrator]") {
     SECTION("velocity Verlet") { check_per_grain_steps<VelocityVerlet>(); }
     SECTION("symplectic Euler") { check_per_grain_steps<SymplecticEuler>(); }
+}
+
+TEST_CASE("the integrators' kicks have the declared form, bit for bit", "[integrator]") {
+    SECTION("velocity Verlet") { check_kick_form<VelocityVerlet>(); }
+    SECTION("symplectic Euler") { check_kick_form<SymplecticEuler>(); }
 }
 
 TEST_CASE("run-time checks stop a broken simulation with a clear message", "[checks]") {

@@ -1687,16 +1687,42 @@ private:
         const Integ& integ = integrator_;
         const double dt = options_.time_step;
         double finite = 0.0, ke = 0.0;
+        [[maybe_unused]] double t_end = 0.0, t_begin = 0.0;  // the kicks' times (KickingIntegrator)
+        if constexpr (KickingIntegrator<Integ>) {
+            t_end = Integ::end_kick_time(dt);
+            t_begin = Integ::begin_kick_time(dt);
+        }
 #pragma omp simd reduction(+ : finite, ke)
         for (std::size_t i = 0; i < n; ++i) {
-            integ.end_particle(c, i, dt);
-            if constexpr (Check) {
-                // a finiteness sum of the angular velocities and 2 x kinetic energy (a
-                // non-finite velocity makes the kinetic energy non-finite)
-                finite += c.wx[i] + c.wy[i] + c.wz[i];
-                ke += c.mass[i] * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
+            if constexpr (KickingIntegrator<Integ>) {
+                // end_particle, the check sums and begin_kick_particle with the grain's motion
+                // in registers: one load and one store of each column. (Plain doubles: in an
+                // omp simd loop, a loop-local struct, or a variable passed by reference,
+                // becomes an array of one element per lane.)
+                const double im = c.inv_mass[i], ii = c.inv_inertia[i];
+                const double fx = c.fx[i], fy = c.fy[i], fz = c.fz[i], tx = c.tx[i], ty = c.ty[i], tz = c.tz[i];
+                double vx = c.vx[i] + t_end * im * fx, vy = c.vy[i] + t_end * im * fy, vz = c.vz[i] + t_end * im * fz;
+                double wx = c.wx[i] + t_end * ii * tx, wy = c.wy[i] + t_end * ii * ty, wz = c.wz[i] + t_end * ii * tz;
+                if constexpr (Check) {  // (as below)
+                    finite += wx + wy + wz;
+                    ke += c.mass[i] * (vx * vx + vy * vy + vz * vz);
+                }
+                if constexpr (KickNext && Integ::begins_with_kick) {
+                    vx += t_begin * im * fx; vy += t_begin * im * fy; vz += t_begin * im * fz;
+                    wx += t_begin * ii * tx; wy += t_begin * ii * ty; wz += t_begin * ii * tz;
+                }
+                c.vx[i] = vx; c.vy[i] = vy; c.vz[i] = vz;
+                c.wx[i] = wx; c.wy[i] = wy; c.wz[i] = wz;
+            } else {
+                integ.end_particle(c, i, dt);
+                if constexpr (Check) {
+                    // a finiteness sum of the angular velocities and 2 x kinetic energy (a
+                    // non-finite velocity makes the kinetic energy non-finite)
+                    finite += c.wx[i] + c.wy[i] + c.wz[i];
+                    ke += c.mass[i] * (c.vx[i] * c.vx[i] + c.vy[i] * c.vy[i] + c.vz[i] * c.vz[i]);
+                }
+                if constexpr (KickNext) integ.begin_kick_particle(c, i, dt);
             }
-            if constexpr (KickNext) integ.begin_kick_particle(c, i, dt);
             if constexpr (KickNext && !Ring) {  // the next force evaluation's seed (mode.seeded)
                 c.fx[i] = c.mass[i] * g.x; c.fy[i] = c.mass[i] * g.y; c.fz[i] = c.mass[i] * g.z;
                 c.tx[i] = 0.0; c.ty[i] = 0.0; c.tz[i] = 0.0;

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <concepts>
 #include <cstddef>
+#include <type_traits>
 
 #include "granular/particles.hpp"
 #include "granular/select.hpp"
@@ -69,6 +70,22 @@ template <class I>
 concept DriftBoundIntegrator = RangedIntegrator<I> && requires(const I& i, ParticleData& p, double dt,
                                                                 std::size_t b, std::size_t e) {
     { i.end_step_drift2(p, dt, b, e) } -> std::same_as<double>;
+};
+
+/// A split-begin integrator whose end_particle and begin_kick_particle are kicks of the form
+/// v += t (1/m) F, w += t (1/I) T, in that order of operations ((t (1/m)) F, then the sum),
+/// with t = end_kick_time(dt) and begin_kick_time(dt), and nothing else (begins_with_kick
+/// false: begin_kick_particle does nothing). The simulator's end pass then keeps the grain's
+/// velocity and spin in registers from the end kick through the check sums to the next begin
+/// kick, and stores them once: through the columns, each store may alias every later load,
+/// and the end pass stored each velocity twice and read it back three times; 1.11x the step on
+/// one thread, 1.12x on two (docs/performance.md, eighteenth session). Tested bit for bit
+/// against end_particle and begin_kick_particle; optional.
+template <class I>
+concept KickingIntegrator = SplitBeginIntegrator<I> && requires(double dt) {
+    { I::end_kick_time(dt) } noexcept -> std::same_as<double>;
+    { I::begin_kick_time(dt) } noexcept -> std::same_as<double>;
+    { std::bool_constant<I::begins_with_kick>{} };
 };
 
 namespace detail {
@@ -212,6 +229,10 @@ struct VelocityVerlet {
     [[gnu::always_inline]] static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, 0.5 * dt);
     }
+    /// The kicks' times (KickingIntegrator): dt/2 each.
+    static constexpr bool begins_with_kick = true;
+    [[nodiscard]] static double end_kick_time(double dt) noexcept { return 0.5 * dt; }
+    [[nodiscard]] static double begin_kick_time(double dt) noexcept { return 0.5 * dt; }
     /// After end_particle: the drift of grain i in the next begin_particle with the same
     /// force, dt (v + dt/2 F/m) (end_step_drift2's quantity is its largest square).
     [[gnu::always_inline]] static Vec3 next_drift(const ParticleColumns& c, std::size_t i, double dt) noexcept {
@@ -252,6 +273,10 @@ struct SymplecticEuler {
     [[gnu::always_inline]] static void end_particle(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         detail::kick_particle(c, i, dt);
     }
+    /// The kicks' times (KickingIntegrator): dt at the end, no kick at the beginning.
+    static constexpr bool begins_with_kick = false;
+    [[nodiscard]] static double end_kick_time(double dt) noexcept { return dt; }
+    [[nodiscard]] static double begin_kick_time(double) noexcept { return 0.0; }
     /// After end_particle: the drift of grain i in the next begin_particle, dt v.
     [[gnu::always_inline]] static Vec3 next_drift(const ParticleColumns& c, std::size_t i, double dt) noexcept {
         return detail::drift_of(c, i, dt);
@@ -277,5 +302,7 @@ static_assert(PointwiseIntegrator<SymplecticEuler>);
 static_assert(DriftBoundIntegrator<SymplecticEuler>);
 static_assert(SplitBeginIntegrator<VelocityVerlet>);
 static_assert(SplitBeginIntegrator<SymplecticEuler>);
+static_assert(KickingIntegrator<VelocityVerlet>);
+static_assert(KickingIntegrator<SymplecticEuler>);
 
 } // namespace granular
