@@ -13,20 +13,6 @@
 
 namespace granular::testing {
 
-/// Largest |a_i| (0 for an empty array); NaN if any coefficient is NaN.
-template <class Derived>
-double max_abs(const Eigen::DenseBase<Derived>& a) {
-    const auto e = a.derived().eval();
-    double m = 0.0;
-    for (Eigen::Index j = 0; j < e.cols(); ++j)
-        for (Eigen::Index i = 0; i < e.rows(); ++i) {
-            const double v = std::abs(static_cast<double>(e(i, j)));
-            if (std::isnan(v)) return v;
-            if (v > m) m = v;
-        }
-    return m;
-}
-
 /// Largest a_i (-inf for an empty array); NaN if any coefficient is NaN.
 template <class Derived>
 double max_of(const Eigen::DenseBase<Derived>& a) {
@@ -39,6 +25,12 @@ double max_of(const Eigen::DenseBase<Derived>& a) {
             if (v > m) m = v;
         }
     return m;
+}
+
+/// Largest |a_i| (0 for an empty array); NaN if any coefficient is NaN.
+template <class Derived>
+double max_abs(const Eigen::DenseBase<Derived>& a) {
+    return a.size() == 0 ? 0.0 : max_of(a.derived().array().abs());
 }
 
 /// Arithmetic mean of the coefficients, summed in storage order (NaN for an empty array).
