@@ -1696,9 +1696,10 @@ private:
         for (std::size_t i = 0; i < n; ++i) {
             if constexpr (KickingIntegrator<Integ>) {
                 // end_particle, the check sums and begin_kick_particle with the grain's motion
-                // in registers: one load and one store of each column. (Plain doubles: in an
-                // omp simd loop, a loop-local struct, or a variable passed by reference,
-                // becomes an array of one element per lane.)
+                // in registers: one load and one store of each column. (Plain doubles: with
+                // value forms that took and returned structs, GCC 12 made this loop 2-4x
+                // slower; in omp simd loops a loop-local aggregate tends to become an array
+                // of one element per lane, docs/performance.md.)
                 const double im = c.inv_mass[i], ii = c.inv_inertia[i];
                 const double fx = c.fx[i], fy = c.fy[i], fz = c.fz[i], tx = c.tx[i], ty = c.ty[i], tz = c.tz[i];
                 double vx = c.vx[i] + t_end * im * fx, vy = c.vy[i] + t_end * im * fy, vz = c.vz[i] + t_end * im * fz;

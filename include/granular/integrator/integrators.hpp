@@ -78,9 +78,9 @@ concept DriftBoundIntegrator = RangedIntegrator<I> && requires(const I& i, Parti
 /// false: begin_kick_particle does nothing). The simulator's end pass then keeps the grain's
 /// velocity and spin in registers from the end kick through the check sums to the next begin
 /// kick, and stores them once: through the columns, each store may alias every later load,
-/// and the end pass stored each velocity twice and read it back three times; 1.11x the step on
-/// one thread, 1.12x on two (docs/performance.md, eighteenth session). Tested bit for bit
-/// against end_particle and begin_kick_particle; optional.
+/// and the end pass stored each velocity twice and read it back three times; 1.11-1.20x the
+/// step on one thread, 1.09-1.12x on two (docs/performance.md, eighteenth session). Tested
+/// bit for bit against end_particle and begin_kick_particle; optional.
 template <class I>
 concept KickingIntegrator = SplitBeginIntegrator<I> && requires(double dt) {
     { I::end_kick_time(dt) } noexcept -> std::same_as<double>;
