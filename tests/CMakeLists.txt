@@ -22,9 +22,10 @@ foreach(src IN LISTS granular_test_sources)
   catch_discover_tests(${name} TEST_PREFIX "${name}:" PROPERTIES TIMEOUT 600)
 endforeach()
 
-# test_simulator is two translation units, so that its compile (the longest of the suite,
+# test_simulator is three translation units, so that its compile (the longest of the suite,
 # several minutes with the sanitizers) splits over two cores: tests/parts/ is not globbed.
-target_sources(test_simulator PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/parts/simulator_threads.cpp)
+target_sources(test_simulator PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/parts/simulator_threads.cpp
+                                      ${CMAKE_CURRENT_SOURCE_DIR}/parts/simulator_policies.cpp)
 
 # The threaded pass with a team smaller than its chunks (OMP_THREAD_LIMIT=1: one thread does
 # every chunk, and a step that begins ahead begins every chunk before the pairs): the thread

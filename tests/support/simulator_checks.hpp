@@ -23,10 +23,10 @@ inline bool full_team(int threads) {
 #endif
 }
 
-/// Two simulations in the same state bit for bit: positions, velocities, spins, forces,
-/// pair and wall springs.
-template <class Sim>
-void check_same_state(const Sim& a, const Sim& b) {
+/// Two simulations (of the same or of different policies) in the same state bit for bit:
+/// positions, velocities, spins, forces, pair and wall springs.
+template <class SimA, class SimB>
+void check_same_state(const SimA& a, const SimB& b) {
     CHECK(a.particles().x == b.particles().x);
     CHECK(a.particles().vz == b.particles().vz);
     CHECK(a.particles().wy == b.particles().wy);
