@@ -1702,15 +1702,17 @@ private:
                 // of one element per lane, docs/performance.md.)
                 const double im = c.inv_mass[i], ii = c.inv_inertia[i];
                 const double fx = c.fx[i], fy = c.fy[i], fz = c.fz[i], tx = c.tx[i], ty = c.ty[i], tz = c.tz[i];
-                double vx = c.vx[i] + t_end * im * fx, vy = c.vy[i] + t_end * im * fy, vz = c.vz[i] + t_end * im * fz;
-                double wx = c.wx[i] + t_end * ii * tx, wy = c.wy[i] + t_end * ii * ty, wz = c.wz[i] + t_end * ii * tz;
+                double vx = kicked(c.vx[i], t_end, im, fx), vy = kicked(c.vy[i], t_end, im, fy),
+                       vz = kicked(c.vz[i], t_end, im, fz);
+                double wx = kicked(c.wx[i], t_end, ii, tx), wy = kicked(c.wy[i], t_end, ii, ty),
+                       wz = kicked(c.wz[i], t_end, ii, tz);
                 if constexpr (Check) {  // (as below)
                     finite += wx + wy + wz;
                     ke += c.mass[i] * (vx * vx + vy * vy + vz * vz);
                 }
                 if constexpr (KickNext && Integ::begins_with_kick) {
-                    vx += t_begin * im * fx; vy += t_begin * im * fy; vz += t_begin * im * fz;
-                    wx += t_begin * ii * tx; wy += t_begin * ii * ty; wz += t_begin * ii * tz;
+                    vx = kicked(vx, t_begin, im, fx); vy = kicked(vy, t_begin, im, fy); vz = kicked(vz, t_begin, im, fz);
+                    wx = kicked(wx, t_begin, ii, tx); wy = kicked(wy, t_begin, ii, ty); wz = kicked(wz, t_begin, ii, tz);
                 }
                 c.vx[i] = vx; c.vy[i] = vy; c.vz[i] = vz;
                 c.wx[i] = wx; c.wy[i] = wy; c.wz[i] = wz;

@@ -72,8 +72,14 @@ concept DriftBoundIntegrator = RangedIntegrator<I> && requires(const I& i, Parti
     { i.end_step_drift2(p, dt, b, e) } -> std::same_as<double>;
 };
 
+/// One component of a kick: v + (t (1/m)) F, in that order of operations (the same for a spin:
+/// w + (t (1/I)) T). Scalars only: the simulator calls it inside `omp simd` loops.
+[[nodiscard, gnu::always_inline]] inline double kicked(double v, double t, double inverse, double load) noexcept {
+    return v + t * inverse * load;
+}
+
 /// A split-begin integrator whose end_particle and begin_kick_particle are kicks of the form
-/// v += t (1/m) F, w += t (1/I) T, in that order of operations ((t (1/m)) F, then the sum),
+/// v += t (1/m) F, w += t (1/I) T, component by component as `kicked`,
 /// with t = end_kick_time(dt) and begin_kick_time(dt), and nothing else (begins_with_kick
 /// false: begin_kick_particle does nothing). The simulator's end pass then keeps the grain's
 /// velocity and spin in registers from the end kick through the check sums to the next begin
@@ -187,12 +193,12 @@ inline double kick_drift(ParticleData& p, double h, double dt, std::size_t b, st
 /// left out of line runs one grain at a time (GCC 12 left this one out of line once its caller
 /// grew: the begin pass took 2.3x as long at 1.5e5 grains).
 [[gnu::always_inline]] inline void kick_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
-    c.vx[i] += h * c.inv_mass[i] * c.fx[i];
-    c.vy[i] += h * c.inv_mass[i] * c.fy[i];
-    c.vz[i] += h * c.inv_mass[i] * c.fz[i];
-    c.wx[i] += h * c.inv_inertia[i] * c.tx[i];
-    c.wy[i] += h * c.inv_inertia[i] * c.ty[i];
-    c.wz[i] += h * c.inv_inertia[i] * c.tz[i];
+    c.vx[i] = kicked(c.vx[i], h, c.inv_mass[i], c.fx[i]);
+    c.vy[i] = kicked(c.vy[i], h, c.inv_mass[i], c.fy[i]);
+    c.vz[i] = kicked(c.vz[i], h, c.inv_mass[i], c.fz[i]);
+    c.wx[i] = kicked(c.wx[i], h, c.inv_inertia[i], c.tx[i]);
+    c.wy[i] = kicked(c.wy[i], h, c.inv_inertia[i], c.ty[i]);
+    c.wz[i] = kicked(c.wz[i], h, c.inv_inertia[i], c.tz[i]);
 }
 /// x += h v for grain i alone.
 [[gnu::always_inline]] inline void drift_particle(const ParticleColumns& c, std::size_t i, double h) noexcept {
