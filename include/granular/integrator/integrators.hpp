@@ -73,7 +73,8 @@ concept DriftBoundIntegrator = RangedIntegrator<I> && requires(const I& i, Parti
 };
 
 /// One component of a kick: v + (t (1/m)) F, in that order of operations (the same for a spin:
-/// w + (t (1/I)) T). Scalars only: the simulator calls it inside `omp simd` loops.
+/// w + (t (1/I)) T). Scalars only: the simulator calls it inside `omp simd` loops, and the
+/// ranged loops below (kick_one, kick_drift_arrays) call it per element.
 [[nodiscard, gnu::always_inline]] inline double kicked(double v, double t, double inverse, double load) noexcept {
     return v + t * inverse * load;
 }
@@ -106,7 +107,7 @@ inline double max_speed2(const ParticleData& p, std::size_t b, std::size_t e) no
 // The arrays are distinct vectors; __restrict tells the compiler so, and the loops vectorise.
 inline void kick_one(double* __restrict v, const double* __restrict f, const double* __restrict inv, double h,
                      std::size_t n) noexcept {
-    for (std::size_t i = 0; i < n; ++i) v[i] += h * inv[i] * f[i];
+    for (std::size_t i = 0; i < n; ++i) v[i] = kicked(v[i], h, inv[i], f[i]);
 }
 /// v += h F / m and w += h T / I for particles [b, e).
 inline void kick(ParticleData& p, double h, std::size_t b, std::size_t e) noexcept {
@@ -151,24 +152,24 @@ inline double kick_drift_arrays(double* __restrict vx, double* __restrict vy, do
         // by both lost the restrict qualification and the vectorisation (0.80x on one thread)
 #pragma omp simd reduction(max : max2)
         for (std::size_t i = 0; i < n; ++i) {
-            vx[i] += h * inv_mass[i] * fx[i];
-            vy[i] += h * inv_mass[i] * fy[i];
-            vz[i] += h * inv_mass[i] * fz[i];
-            wx[i] += h * inv_inertia[i] * tx[i];
-            wy[i] += h * inv_inertia[i] * ty[i];
-            wz[i] += h * inv_inertia[i] * tz[i];
-            const double nx = vx[i] + h * inv_mass[i] * fx[i], ny = vy[i] + h * inv_mass[i] * fy[i],
-                         nz = vz[i] + h * inv_mass[i] * fz[i];
+            vx[i] = kicked(vx[i], h, inv_mass[i], fx[i]);
+            vy[i] = kicked(vy[i], h, inv_mass[i], fy[i]);
+            vz[i] = kicked(vz[i], h, inv_mass[i], fz[i]);
+            wx[i] = kicked(wx[i], h, inv_inertia[i], tx[i]);
+            wy[i] = kicked(wy[i], h, inv_inertia[i], ty[i]);
+            wz[i] = kicked(wz[i], h, inv_inertia[i], tz[i]);
+            const double nx = kicked(vx[i], h, inv_mass[i], fx[i]), ny = kicked(vy[i], h, inv_mass[i], fy[i]),
+                         nz = kicked(vz[i], h, inv_mass[i], fz[i]);
             max2 = max_of(max2, nx * nx + ny * ny + nz * nz);
         }
     } else {
         for (std::size_t i = 0; i < n; ++i) {
-            vx[i] += h * inv_mass[i] * fx[i];
-            vy[i] += h * inv_mass[i] * fy[i];
-            vz[i] += h * inv_mass[i] * fz[i];
-            wx[i] += h * inv_inertia[i] * tx[i];
-            wy[i] += h * inv_inertia[i] * ty[i];
-            wz[i] += h * inv_inertia[i] * tz[i];
+            vx[i] = kicked(vx[i], h, inv_mass[i], fx[i]);
+            vy[i] = kicked(vy[i], h, inv_mass[i], fy[i]);
+            vz[i] = kicked(vz[i], h, inv_mass[i], fz[i]);
+            wx[i] = kicked(wx[i], h, inv_inertia[i], tx[i]);
+            wy[i] = kicked(wy[i], h, inv_inertia[i], ty[i]);
+            wz[i] = kicked(wz[i], h, inv_inertia[i], tz[i]);
             if constexpr (Drift) {
                 x[i] += dt * vx[i];
                 y[i] += dt * vy[i];
