@@ -8,12 +8,20 @@
 //   half cells  the same with the cell cut to half its length (each simulator then holds
 //               about as many grains as one thread's chunk of the 2-thread run);
 //   2 threads   one 2-thread simulator: alone / 2-threads is its speed-up.
+// Before the rounds, what a hand-over between two threads costs on this machine: the round
+// trip of a flag between them, and a read of cache lines that the other thread has just
+// written, against lines the reader wrote itself. The two-thread step hands over the grains
+// near the chunks' border every step (their positions, velocities and forces); where the two
+// cores share no cache (two core complexes, or two sockets), each such line crosses between
+// caches, which two independent runs never do.
 //   bench_thread_ceiling [--state FILE] [--rounds R] [--block-steps B]
 // The last line is "two-thread speed-up: <x>; ceiling: <y>".
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -50,6 +58,67 @@ double at_once(ChuteSimulation& a, ChuteSimulation& b, std::size_t steps) {
     });
 }
 
+/// Round trip of a flag between two threads [ns], median of `rounds` runs of `trips`.
+double flag_round_trip_ns(int rounds, int trips) {
+    std::vector<double> ns;
+    for (int r = 0; r < rounds; ++r) {
+        alignas(64) std::atomic<int> flag{0};
+        std::thread echo([&] {
+            for (int i = 0; i < trips; ++i) {
+                while (flag.load(std::memory_order_acquire) != 2 * i + 1) {}
+                flag.store(2 * i + 2, std::memory_order_release);
+            }
+        });
+        // the echo thread is running once it answers the first trip; time the others
+        flag.store(1, std::memory_order_release);
+        while (flag.load(std::memory_order_acquire) != 2) {}
+        const double t = seconds([&] {
+            for (int i = 1; i < trips; ++i) {
+                flag.store(2 * i + 1, std::memory_order_release);
+                while (flag.load(std::memory_order_acquire) != 2 * i + 2) {}
+            }
+        });
+        echo.join();
+        ns.push_back(1e9 * t / (trips - 1));
+    }
+    std::sort(ns.begin(), ns.end());
+    return ns[ns.size() / 2];
+}
+
+/// Reading one double per cache line of a 256 KiB buffer (fits a core's L2) [ns per line]:
+/// first: lines another thread has just written; second: lines this thread has just written.
+/// Medians of `rounds`.
+std::pair<double, double> line_read_ns(int rounds) {
+    constexpr std::size_t doubles = (256 * 1024) / sizeof(double), per_line = 64 / sizeof(double);
+    std::vector<double> buffer(doubles), remote, own;
+    volatile double sink = 0.0;
+    auto read_lines = [&] {
+        double s = 0.0;
+        for (std::size_t i = 0; i < doubles; i += per_line) s += buffer[i];
+        sink = s;
+    };
+    auto write = [&](double v) {
+        for (std::size_t i = 0; i < doubles; ++i) buffer[i] = v + static_cast<double>(i);
+    };
+    const double lines = static_cast<double>(doubles / per_line);
+    for (int r = 0; r < rounds; ++r) {
+        // this thread spins while the other writes (so that the writer runs on another core)
+        std::atomic<bool> written{false};
+        std::thread writer([&] {
+            write(r);
+            written.store(true, std::memory_order_release);
+        });
+        while (!written.load(std::memory_order_acquire)) {}
+        remote.push_back(1e9 * seconds(read_lines) / lines);
+        writer.join();
+        write(r + 0.5);
+        own.push_back(1e9 * seconds(read_lines) / lines);
+    }
+    std::sort(remote.begin(), remote.end());
+    std::sort(own.begin(), own.end());
+    return {remote[remote.size() / 2], own[own.size() / 2]};
+}
+
 } // namespace
 
 int main(int argc, char** argv) {
@@ -61,6 +130,8 @@ int main(int argc, char** argv) {
     app.add_option("--block-steps", block, "time steps per block")->check(CLI::PositiveNumber);
     CLI11_PARSE(app, argc, argv);
     try {
+        const double round_trip = flag_round_trip_ns(5, 20000);
+        const auto [remote_line, own_line] = line_read_ns(21);
         const StateSetup setup = setup_from_state_file(state);
         const ParticleData& full = setup.state.particles;
         const ParticleData half = bench::resize_cell(full, setup.length, 0.5);
@@ -96,6 +167,9 @@ int main(int argc, char** argv) {
         };
         fmt::print("state: {} ({} grains; half cell {} grains); {} rounds of {} steps\n", state, full.size(), half.size(),
                    rounds, block);
+        fmt::print("hand-over between two threads: flag round trip {:.0f} ns; reading a line the other thread "
+                   "wrote {:.2f} ns, one this thread wrote {:.2f} ns (256 KiB, medians)\n",
+                   round_trip, remote_line, own_line);
         fmt::print("1 thread alone:               {:8.2f} us per step\n", us(t_alone));
         fmt::print("two 1-thread runs at once:    {:8.2f} us per step each: {:.3f}x the work of one ({})\n", us(t_two),
                    2.0 * t_alone / t_two, spread(ceiling));
