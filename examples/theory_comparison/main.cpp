@@ -9,7 +9,10 @@
 //   fig7_segregation.png (measured | predicted X), fields.png (c, V_x, c_L/c, T maps)
 // Interrupted? Run the same command again: it resumes.
 #include <cmath>
+#include <limits>
 #include <numbers>
+#include <span>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -80,7 +83,14 @@ int main(int argc, char** argv) {
             model.c_uniform = c_uniform;
             model.coefficients = coefficients == "exact" ? kt::Coefficients::exact : kt::Coefficients::paper;
             double used = threshold;
-            const double cmax = cf.maxCoeff();
+            // the largest concentration over the cells that have one (a loop rather than
+            // maxCoeff: Eigen's AVX-512 max packets draw GCC 12's false -Wmaybe-uninitialized,
+            // and maxCoeff leaves NaN cells undefined)
+            double cmax = -std::numeric_limits<double>::infinity();
+            for (const double value : std::span(cf.data(), static_cast<std::size_t>(cf.size())))
+                if (value > cmax) cmax = value;
+            if (!std::isfinite(cmax))
+                throw std::runtime_error(folder + "/fields.csv: no cell has a finite concentration c");
             if (!(cmax > threshold)) {
                 used = 0.9 * cmax;
                 fmt::print(stderr, "note: no cell has c > {:g} (max c = {:.3f}); the theory region is c > {:.3f}\n",
