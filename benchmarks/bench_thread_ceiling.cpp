@@ -58,6 +58,12 @@ double at_once(ChuteSimulation& a, ChuteSimulation& b, std::size_t steps) {
     });
 }
 
+/// The middle value of x (the upper one of the two middle values for an even count).
+double median(std::vector<double> x) {
+    std::sort(x.begin(), x.end());
+    return x[x.size() / 2];
+}
+
 /// Round trip of a flag between two threads [ns], median of `rounds` runs of `trips`.
 double flag_round_trip_ns(int rounds, int trips) {
     std::vector<double> ns;
@@ -81,8 +87,7 @@ double flag_round_trip_ns(int rounds, int trips) {
         echo.join();
         ns.push_back(1e9 * t / (trips - 1));
     }
-    std::sort(ns.begin(), ns.end());
-    return ns[ns.size() / 2];
+    return median(std::move(ns));
 }
 
 /// Reading one double per cache line of a 256 KiB buffer (fits a core's L2) [ns per line]:
@@ -114,9 +119,7 @@ std::pair<double, double> line_read_ns(int rounds) {
         write(r + 0.5);
         own.push_back(1e9 * seconds(read_lines) / lines);
     }
-    std::sort(remote.begin(), remote.end());
-    std::sort(own.begin(), own.end());
-    return {remote[remote.size() / 2], own[own.size() / 2]};
+    return {median(std::move(remote)), median(std::move(own))};
 }
 
 } // namespace
@@ -161,9 +164,9 @@ int main(int argc, char** argv) {
         }
         const double steps = static_cast<double>(rounds * block);
         auto us = [&](double t) { return 1e6 * t / steps; };
-        auto spread = [](std::vector<double> x) {
-            std::sort(x.begin(), x.end());
-            return fmt::format("per round {:.3f}-{:.3f}, median {:.3f}", x.front(), x.back(), x[x.size() / 2]);
+        auto spread = [](const std::vector<double>& x) {
+            const auto [lo, hi] = std::minmax_element(x.begin(), x.end());
+            return fmt::format("per round {:.3f}-{:.3f}, median {:.3f}", *lo, *hi, median(x));
         };
         fmt::print("state: {} ({} grains; half cell {} grains); {} rounds of {} steps\n", state, full.size(), half.size(),
                    rounds, block);
