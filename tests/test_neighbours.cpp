@@ -105,12 +105,15 @@ TEST_CASE("linked cells and Verlet lists find exactly the all-pairs contacts", "
 
 TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread count and stencil", "[neighbour]") {
     // half stencil (>= 3 cells on every periodic axis), exactly 3 cells on periodic axes (the
-    // wrap-around edge case of the half stencil), and the full-stencil fallback (1-2 cells)
+    // wrap-around edge case of the half stencil), and the full-stencil fallback (1-2 cells);
+    // the half stencil's runs of cells are clipped at the ends of an open x and wrapped on a
+    // periodic y and z (CellGrid::forward_runs)
     const Domain chute{{0, 0, 0}, {12, 9, 0}, {true, false, false}};
     const Domain three{{0, 0, 0}, {6.0, 6.2, 6.4}, {true, true, true}};  // 3 cells of >= 2 r_max + skin = 2
     const Domain tiny{{0, 0, 0}, {4.1, 4.2, 4.3}, {true, true, true}};  // 2 cells per axis
+    const Domain open_x{{0, 0, 0}, {9, 10, 8.4}, {false, true, true}};  // 4 to 5 cells per axis
     int seed = 11;
-    for (const Domain* d : {&chute, &three, &tiny}) {
+    for (const Domain* d : {&chute, &three, &tiny, &open_x}) {
         const auto p = random_particles(300, *d, static_cast<std::uint64_t>(seed++), 8.0);
         PairList ref;
         AllPairs(0.6).update(p, *d, ref);

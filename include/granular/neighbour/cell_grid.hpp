@@ -259,7 +259,10 @@ private:
         const std::array<float, 3> hf{static_cast<float>(h[0]), static_cast<float>(h[1]), static_cast<float>(h[2])};
         std::size_t used = out.used;
         std::array<std::size_t, 27> nb{};
-        std::array<std::pair<std::size_t, std::size_t>, 27> runs{};
+        std::array<std::pair<std::size_t, std::size_t>, 27> runs{};  // (at most 7 with the half stencil)
+#if defined(__AVX512F__)
+        Staged stage;  // (one per call: a part of the scan; grown to its largest cell and runs)
+#endif
         // row by row (constant y and z) over the cells of [cb, ce)
         const std::size_t nx = dims_[0];
         for (std::size_t row = cb / nx; row * nx < ce; ++row) {
@@ -268,19 +271,51 @@ private:
             for (int cx = static_cast<int>(row * nx < cb ? cb - row * nx : 0); cx < x_end; ++cx) {
                 const std::size_t c = static_cast<std::size_t>(cx) + nx * row;
                 if (cell_start_[c] == cell_start_[c + 1]) continue;
-                // neighbour cells adjacent in x are adjacent in memory: merge them into runs
-                const std::size_t count = Half ? forward_cells(cx, cy, cz, nb) : neighbour_cells(cx, cy, cz, nb);
+                // neighbour cells adjacent in x are adjacent in memory: runs of them
                 std::size_t nruns = 0;
-                for (std::size_t k = 0; k < count; ++k) {
-                    const std::size_t b = cell_start_[nb[k]], e = cell_start_[nb[k] + 1];
-                    if (b == e) continue;
-                    if (nruns > 0 && runs[nruns - 1].second == b) runs[nruns - 1].second = e;
-                    else runs[nruns++] = {b, e};
+                if constexpr (Half) {
+                    nruns = forward_runs(cx, cy, cz, runs);
+                } else {
+                    const std::size_t count = neighbour_cells(cx, cy, cz, nb);
+                    for (std::size_t k = 0; k < count; ++k) {
+                        const std::size_t b = cell_start_[nb[k]], e = cell_start_[nb[k] + 1];
+                        if (b == e) continue;
+                        if (nruns > 0 && runs[nruns - 1].second == b) runs[nruns - 1].second = e;
+                        else runs[nruns++] = {b, e};
+                    }
                 }
-                const std::size_t cell_end = cell_start_[c + 1];
+                const std::size_t cell_begin = cell_start_[c], cell_end = cell_start_[c + 1];
                 std::size_t in_runs = 0;
                 for (std::size_t k = 0; k < nruns; ++k) in_runs += runs[k].second - runs[k].first;
-                for (std::size_t q = cell_start_[c]; q < cell_end; ++q) {
+#if defined(__AVX512F__)
+                if constexpr (Half) {
+                    // the cell's grains, then its forward runs' grains, staged in one range:
+                    // the t-th grain of the cell is tested against staged [t + 1, staged end),
+                    // one or two vectors (about 16 candidates at the chute's density) instead
+                    // of a call per run of cells, each with a partial vector (a whole build
+                    // 1.17 -> 0.99 ms on the shared state, micro_neighbour_build; with
+                    // forward_runs 0.71 ms). 16 candidates per vector, the scalar test's
+                    // operations in its order (no contraction: -ffp-contract=off): the same pairs
+                    const std::size_t m = cell_end - cell_begin, staged = m + in_runs;
+                    stage.fit(staged);
+                    stage.copy(0, cell_begin, cell_end, sorted, px, py, pz, pr);
+                    for (std::size_t k = 0, at = m; k < nruns; at += runs[k].second - runs[k].first, ++k)
+                        stage.copy(at, runs[k].first, runs[k].second, sorted, px, py, pz, pr);
+                    for (std::size_t t = 0; t < m; ++t) {
+                        // room for every candidate (each may be kept) and the whole-vector stores
+                        const std::size_t candidates = staged - t - 1 + store_slack;
+                        if (used + candidates > out.size())  // rare: grow by a quarter (the buffer is kept)
+                            resize_exactly(out, std::max(out.size() + out.size() / 4, used + candidates + 64));
+                        const std::size_t q = cell_begin + t;
+                        const RangeTest16<Periodic> t16{stage.index.data(), stage.x.data(), stage.y.data(), stage.z.data(),
+                                                        stage.r.data(), sorted[q], px[q], py[q], pz[q], pr[q] + skin_f,
+                                                        Lf, hf, band};
+                        used = static_cast<std::size_t>(t16(t + 1, staged, out.data() + used, exact_) - out.data());
+                    }
+                    continue;
+                }
+#endif
+                for (std::size_t q = cell_begin; q < cell_end; ++q) {
                     // room for every candidate of q: each is written, and kept (o advances) if near;
                     // the vector test also writes whole vectors of 8 pairs past its last kept one
                     const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0) + store_slack;
@@ -310,17 +345,6 @@ private:
                             o += ((j > i) & near) ? 1 : 0;
                         }
                     };
-#if defined(__AVX512F__)
-                    if constexpr (Half) {
-                        // 16 candidates per vector, the scalar test's operations in its order
-                        // (no contraction: -ffp-contract=off), so the same pairs
-                        const RangeTest16<Periodic> t16{sorted, px, py, pz, pr, i, xi, yi, zi, ri, Lf, hf, band};
-                        o = t16(q + 1, cell_end, o, exact_);
-                        for (std::size_t k = 0; k < nruns; ++k) o = t16(runs[k].first, runs[k].second, o, exact_);
-                        used = static_cast<std::size_t>(o - out.data());
-                        continue;
-                    }
-#endif
                     if constexpr (Half)
                         for (std::size_t q2 = q + 1; q2 < cell_end; ++q2) test(q2);
                     for (std::size_t k = 0; k < nruns; ++k)
@@ -381,27 +405,42 @@ private:
         }
     }
 
-    /// The 13 forward neighbours of a cell ((dz, dy, dx) after (0, 0, 0) in lexicographic
-    /// order), in increasing (dz, dy, dx); only for grids with >= 3 cells on periodic axes.
-    std::size_t forward_cells(int cx, int cy, int cz, std::array<std::size_t, 27>& out) const {
+    /// The half stencil's 13 forward neighbours of cell (cx, cy, cz) ((dz, dy, dx) after
+    /// (0, 0, 0) in lexicographic order) as runs of cells adjacent in x, which are adjacent in
+    /// the bins: dx = +1 in its own row, dx = -1 .. 1 in row dy = +1 of its slab and in the three
+    /// rows dy = -1 .. 1 of the next slab; a run that wraps a periodic x is split in two. Only
+    /// for grids with >= 3 cells on periodic axes (each cell once). Empty runs are kept (the
+    /// chute has about one grain per cell; the cell-by-cell merge this replaces tested each of
+    /// the 13 cells for grains).
+    [[gnu::always_inline]] std::size_t forward_runs(int cx, int cy, int cz,
+                                                    std::array<std::pair<std::size_t, std::size_t>, 27>& runs) const noexcept {
+        const int nx = static_cast<int>(dims_[0]), ny = static_cast<int>(dims_[1]), nz = static_cast<int>(dims_[2]);
+        const PairList::index_type* start = cell_start_.data();
         std::size_t count = 0;
-        const int c[3] = {cx, cy, cz};
-        for (int dz = 0; dz <= 1; ++dz)
+        auto push = [&](std::size_t first_cell, std::size_t end_cell) {
+            runs[count++] = {start[first_cell], start[end_cell]};
+        };
+        // cells cx + from .. cx + 1 of row (y, z)
+        auto x_run = [&](int y, int z, int from) __attribute__((always_inline)) {
+            const auto base = static_cast<std::size_t>(nx) *
+                              (static_cast<std::size_t>(y) + static_cast<std::size_t>(ny) * static_cast<std::size_t>(z));
+            int lo = cx + from, hi = cx + 1;
+            if (periodic_[0]) {
+                if (lo < 0) { push(base + static_cast<std::size_t>(nx - 1), base + static_cast<std::size_t>(nx)); lo = 0; }
+                if (hi >= nx) { push(base, base + 1); hi = nx - 1; }
+            } else {
+                lo = std::max(lo, 0);
+                hi = std::min(hi, nx - 1);
+            }
+            if (lo <= hi) push(base + static_cast<std::size_t>(lo), base + static_cast<std::size_t>(hi) + 1);
+        };
+        // a neighbouring row's index along a y or z of n cells: wrapped, or -1 outside
+        auto along = [](int k, int n, bool periodic) { return periodic ? (k + n) % n : (k < n ? k : -1); };
+        x_run(cy, cz, 1);
+        if (const int y = along(cy + 1, ny, periodic_[1]); y >= 0) x_run(y, cz, -1);
+        if (const int z = along(cz + 1, nz, periodic_[2]); z >= 0)
             for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx) {
-                    if (dz == 0 && (dy < 0 || (dy == 0 && dx <= 0))) continue;
-                    const int off[3] = {dx, dy, dz};
-                    std::size_t idx[3];
-                    bool inside = true;
-                    for (int a = 0; a < 3; ++a) {
-                        const int dim = static_cast<int>(dims_[a]);
-                        int k = c[a] + off[a];
-                        if (periodic_[a]) k += k < 0 ? dim : (k >= dim ? -dim : 0);
-                        else if (k < 0 || k >= dim) inside = false;
-                        idx[a] = static_cast<std::size_t>(k);
-                    }
-                    if (inside) out[count++] = idx[0] + dims_[0] * (idx[1] + dims_[1] * idx[2]);
-                }
+                if (const int y = along(cy + dy, ny, periodic_[1]); y >= 0) x_run(y, z, -1);
         return count;
     }
 
@@ -529,6 +568,31 @@ private:
     };
 
 #if defined(__AVX512F__)
+    /// A cell's grains and its forward runs' grains copied into one range (scan_cells):
+    /// indices, packed positions and radii, the same floats as the packed arrays.
+    struct Staged {
+        std::vector<PairList::index_type> index;
+        std::vector<float> x, y, z, r;
+        void fit(std::size_t n) {
+            if (index.size() >= n + 16) return;
+            n += 64;
+            index.resize(n); x.resize(n); y.resize(n); z.resize(n); r.resize(n);
+        }
+        /// Copy [b, e) of the packed arrays to `at` on: masked 16-lane moves (runs are a few
+        /// grains; std::copy_n's calls cost more than the test)
+        void copy(std::size_t at, std::size_t b, std::size_t e, const PairList::index_type* sorted, const float* px,
+                  const float* py, const float* pz, const float* pr) noexcept {
+            for (; b < e; b += 16, at += 16) {
+                const std::size_t left = e - b;
+                const auto m = static_cast<__mmask16>(left >= 16 ? 0xFFFFu : (1u << left) - 1u);
+                _mm512_mask_storeu_epi32(index.data() + at, m, _mm512_maskz_loadu_epi32(m, sorted + b));
+                _mm512_mask_storeu_ps(x.data() + at, m, _mm512_maskz_loadu_ps(m, px + b));
+                _mm512_mask_storeu_ps(y.data() + at, m, _mm512_maskz_loadu_ps(m, py + b));
+                _mm512_mask_storeu_ps(z.data() + at, m, _mm512_maskz_loadu_ps(m, pz + b));
+                _mm512_mask_storeu_ps(r.data() + at, m, _mm512_maskz_loadu_ps(m, pr + b));
+            }
+        }
+    };
     /// The half stencil's candidate test of grain q (index i, packed position xi, yi, zi,
     /// radius + skin ri) against the candidates [b, e) of the packed arrays, 16 per AVX-512
     /// vector: the same float operations as the scalar test, in the same order, and the same
