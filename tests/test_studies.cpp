@@ -169,6 +169,49 @@ TEST_CASE("theory comparison, tiny scale", "[studies][smoke]") {
     CHECK(std::isfinite(r.number("rms")));
     CHECK(data_lines(out + "/theta35_phi0.50/segregation_prediction.csv").size() > 10);
     if (have_matplotlib()) CHECK(fs::file_size(out + "/fig7_segregation.png") > 1000);
+
+    // the same folder with another threshold: the case is not run again, but the prediction is
+    // redone with it (the threshold is not part of the case's fingerprint)
+    const std::string case_dir = out + "/theta35_phi0.50";
+    const double cmax = r.number("threshold_used") / 0.9;  // tiny scale: no cell has c > 0.5
+    REQUIRE(cmax < 0.5);
+    const double lower = 0.5 * cmax;
+    REQUIRE(run(program("theory_comparison", "granular-theory-comparison") + " --scale tiny --no-plot -o " + out +
+                    fmt::format(" --threshold {}", lower), &log) == 0);
+    CHECK(log.find("finished earlier") != std::string::npos);
+    const Record again = Record::read(case_dir + "/result.json");
+    CHECK(again.number("threshold_used") == Approx(lower));
+    CHECK(again.number("region_cells") > r.number("region_cells"));  // c > cmax/2 holds more cells
+    CHECK(again.number("end_time") == r.number("end_time"));  // the same run
+    CHECK(slurp(case_dir + "/segregation_prediction.csv").find(fmt::format("threshold = {:g},", lower)) != std::string::npos);
+
+    // fields whose concentration is NaN everywhere: an error that names the file, no prediction
+    {
+        std::istringstream in(slurp(case_dir + "/fields.csv"));
+        std::string text, line;
+        int c_column = -1;
+        while (std::getline(in, line)) {
+            if (line.empty() || line[0] == '#') {
+                text += line + "\n";
+                continue;
+            }
+            std::vector<std::string> cells;
+            std::stringstream row(line);
+            for (std::string cell; std::getline(row, cell, ',');) cells.push_back(cell);
+            if (c_column < 0) {  // the header
+                for (std::size_t k = 0; k < cells.size(); ++k)
+                    if (cells[k] == "c") c_column = static_cast<int>(k);
+                REQUIRE(c_column >= 0);
+            } else {
+                cells[static_cast<std::size_t>(c_column)] = "nan";
+            }
+            for (std::size_t k = 0; k < cells.size(); ++k) text += (k ? "," : "") + cells[k];
+            text += "\n";
+        }
+        std::ofstream(case_dir + "/fields.csv") << text;
+    }
+    CHECK(run(program("theory_comparison", "granular-theory-comparison") + " --scale tiny --no-plot -o " + out, &log) == 1);
+    CHECK(log.find("fields.csv: no cell has a finite concentration c") != std::string::npos);
 }
 
 TEST_CASE("a study killed with SIGKILL resumes where it stopped and gives the same results", "[studies][kill]") {

@@ -7,7 +7,9 @@
 //   parameters.json, summary.csv, theta<angle>_phi0.50/{timeseries.csv, steady_state.csv,
 //   fields.csv, fields.vti, final_state.txt, segregation_prediction.csv, result.json},
 //   fig7_segregation.png (measured | predicted X), fields.png (c, V_x, c_L/c, T maps)
-// Interrupted? Run the same command again: it resumes.
+// Interrupted? Run the same command again: it resumes. Run it again on a finished output
+// folder with other theory settings (--threshold, --temperature-factor, --c-uniform,
+// --coefficients) and only the prediction is redone, from the saved fields.
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -67,8 +69,11 @@ int main(int argc, char** argv) {
         write_parameters(out + "/parameters.json", "granular-theory-comparison", scale, command_line(argc, argv), study, {c});
         if (!cli.options.quiet) fmt::print(stderr, "{}\none case into {}\n", scale.description, out);
 
-        const auto records = run_cases({c}, cli.options, [&](const CaseSpec& spec, const RunResult&,
-                                                             const std::string& folder, Record& rec) {
+        // the prediction from the case's time-averaged fields, with this command's theory
+        // settings (threshold, temperature factor, c_uniform, coefficients); they are not part
+        // of the case's fingerprint, so a case that finished earlier is analysed again and its
+        // result.json re-written: a changed setting is never reported with an earlier prediction
+        auto analyse = [&](const CaseSpec& spec, const std::string& folder, Record& rec) {
             const kt::FieldsTable table = kt::read_fields_csv(folder + "/fields.csv");
             const kt::Field T = table.field("T") * temperature_factor;
             const kt::Field& cf = table.field("c");
@@ -135,7 +140,11 @@ int main(int argc, char** argv) {
             rec.set("spot_left_predicted_z", met.max_predicted_left.z);
             rec.set("spot_right_predicted_y", met.max_predicted_right.y);
             rec.set("spot_right_predicted_z", met.max_predicted_right.z);
-        });
+        };
+        std::vector<Record> records = run_cases({c}, cli.options);
+        const std::string folder = out + "/" + c.name;
+        analyse(c, folder, records.front());
+        records.front().write(folder + "/result.json");
         const Record& r = records.front();
         write_summary(out + "/summary.csv", records,
                       {"name", "angle", "particles", "threshold_used", "region_cells", "w0", "exponent", "rms", "bias",
@@ -156,7 +165,6 @@ int main(int argc, char** argv) {
                    r.number("spot_right_measured_z"), r.number("spot_left_predicted_y"), r.number("spot_left_predicted_z"),
                    r.number("spot_right_predicted_y"), r.number("spot_right_predicted_z"));
         fmt::print("wrote {}/summary.csv, parameters.json, {}/\n", out, c.name);
-        const std::string folder = out + "/" + c.name;
         if (!cli.no_plot) {
             run_plot(scripts_dir() + "/plot_segregation.py",
                      {folder + "/segregation_prediction.csv", "-o", out + "/fig7_segregation.png"}, cli.options.quiet);
