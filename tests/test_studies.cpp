@@ -4,6 +4,7 @@
 // /usr/bin/python3 with matplotlib is present.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdlib>
@@ -127,6 +128,31 @@ TEST_CASE("regime map, tiny scale: every output of the study", "[studies][smoke]
     // running the same command again re-uses every finished case
     REQUIRE(run(program("regime_map", "granular-regime-map") + " --scale tiny --angles 20,35 --no-plot -o " + out, &log) == 0);
     CHECK(log.find("finished earlier") != std::string::npos);
+    // other regime thresholds on the same folder: the cases are not run again, but decided
+    // again from their measured D_b, R and <V_x>. With D_b < 0.9 and R < 0.5 in every case
+    // (flowing), every case is dense by the criterion; with the defaults again, as before.
+    const std::vector<std::string> names{"mono_theta20", "mono_theta35", "bi_theta20", "bi_theta35"};
+    std::vector<std::string> before;
+    for (const auto& c : names) before.push_back(Record::read(out + "/" + c + "/result.json").text("regime"));
+    CHECK(std::count(before.begin(), before.end(), "dense") < 4);  // so the thresholds change something
+    REQUIRE(run(program("regime_map", "granular-regime-map") +
+                    " --scale tiny --angles 20,35 --support-dilution 0.9 --roll-ratio 0.5 --no-plot -o " + out,
+                &log) == 0);
+    CHECK(log.find("finished earlier") != std::string::npos);
+    for (const auto& c : names) {
+        INFO(c);
+        const Record r = Record::read(out + "/" + c + "/result.json");
+        REQUIRE(r.number("basal_dilution") < 0.9);
+        REQUIRE(r.number("roll_strength") < 0.5);
+        REQUIRE(std::abs(r.number("section_mean_vx")) >= 0.05);
+        CHECK(r.text("regime") == "dense");
+        CHECK(r.number("rolls") == 0);
+    }
+    for (const auto& row : data_lines(out + "/summary.csv"))
+        if (row.rfind("name,", 0) != 0) CHECK(row.find(",dense,") != std::string::npos);
+    REQUIRE(run(program("regime_map", "granular-regime-map") + " --scale tiny --angles 20,35 --no-plot -o " + out, &log) == 0);
+    for (std::size_t q = 0; q < names.size(); ++q)
+        CHECK(Record::read(out + "/" + names[q] + "/result.json").text("regime") == before[q]);
     // the same folder with other parameters is refused, naming the file
     CHECK(run(program("regime_map", "granular-regime-map") + " --scale tiny --angles 20 --mu-gg 0.5 --no-plot -o " + out,
               &log) == 1);

@@ -7,7 +7,9 @@
 //   parameters.json, summary.csv, results.json, <mixture>_theta<angle>/{timeseries.csv,
 //   steady_state.csv, fields.csv, fields.vti, final_state.txt, result.json},
 //   fig2_mono_maps.png, fig3_bi_maps.png, fig3_bi_profiles.png, fig4_centre_of_mass.png
-// Interrupted (Ctrl-C, kill -9, power cut)? Run the same command again: it resumes.
+// Interrupted (Ctrl-C, kill -9, power cut)? Run the same command again: it resumes. Run it
+// again on a finished folder with other --support-dilution or --roll-ratio and the regimes are
+// decided again from the measured D_b, R and <V_x>, without running the cases.
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -73,8 +75,8 @@ int main(int argc, char** argv) {
         write_parameters(out + "/parameters.json", "granular-regime-map", scale, command_line(argc, argv), study, cases);
         if (!cli.options.quiet) fmt::print(stderr, "{}\n{} cases into {}\n", scale.description, cases.size(), out);
 
-        const auto records = run_cases(cases, cli.options, [&](const CaseSpec& spec, const RunResult& r,
-                                                               const std::string&, Record& rec) {
+        auto records = run_cases(cases, cli.options, [&](const CaseSpec& spec, const RunResult& r,
+                                                         const std::string&, Record& rec) {
             const RegimeMetrics m = classify_regime(r.fields, criteria);
             rec.set("mixture", spec.name.substr(0, spec.name.find('_')));
             rec.set("tan_angle", std::tan(spec.chute.angle * std::numbers::pi / 180));
@@ -90,6 +92,18 @@ int main(int argc, char** argv) {
             rec.set("psi_min", m.psi_min);
             rec.set("psi_max", m.psi_max);
         });
+        // the regime decided with this command's thresholds (--support-dilution, --roll-ratio),
+        // which are not part of a case's fingerprint: a case that finished earlier keeps its
+        // measured D_b, R and <V_x> and is decided again, its result.json re-written
+        for (std::size_t q = 0; q < records.size(); ++q) {
+            Record& rec = records[q];
+            const RegimeDecision d = decide_regime(rec.number("basal_dilution"), rec.number("roll_strength"),
+                                                   rec.number("section_mean_vx"), criteria);
+            if (rec.text("regime") == to_string(d.regime) && (rec.number("rolls") != 0) == d.rolls) continue;
+            rec.set("regime", to_string(d.regime));
+            rec.set("rolls", d.rolls);
+            rec.write(out + "/" + cases[q].name + "/result.json");
+        }
         const std::vector<std::string> keys{
             "name", "mixture", "angle", "tan_angle", "particles", "regime", "rolls", "basal_dilution", "roll_strength",
             "c_core", "z_core", "com_height", "com_height_small", "com_height_large", "mean_vx", "mass_flow",

@@ -73,6 +73,25 @@ struct RegimeMetrics {
     std::vector<double> z, c_profile; ///< the central profile c(z)
 };
 
+/// Step 4 of the criterion, from the measured D_b, R and <V_x> (the thresholds of k): the
+/// regime, and whether the flow has rolls. A study re-decides with it when only the
+/// thresholds changed (examples/regime_map).
+struct RegimeDecision {
+    Regime regime = Regime::dense;
+    bool rolls = false;
+};
+[[nodiscard]] inline RegimeDecision decide_regime(double basal_dilution, double roll_strength, double mean_vx,
+                                                  const RegimeCriteria& k) {
+    k.validate();
+    RegimeDecision d;
+    d.rolls = roll_strength >= k.roll_ratio;
+    if (std::abs(mean_vx) < k.arrested_velocity) d.regime = Regime::arrested;
+    else if (basal_dilution >= k.support_dilution) d.regime = Regime::supported;
+    else if (d.rolls) d.regime = Regime::rolls;
+    else d.regime = Regime::dense;
+    return d;
+}
+
 inline RegimeMetrics classify_regime(const cg::CoarseGrainedFields& f, const RegimeCriteria& k = {}) {
     k.validate();
     const cg::Grid& g = f.grid;
@@ -128,11 +147,9 @@ inline RegimeMetrics classify_regime(const cg::CoarseGrainedFields& f, const Reg
         m.psi_min = m.psi_max = 0.0;
     }
     // 4. decision
-    m.rolls = m.roll_strength >= k.roll_ratio;
-    if (std::abs(m.mean_vx) < k.arrested_velocity) m.regime = Regime::arrested;
-    else if (m.basal_dilution >= k.support_dilution) m.regime = Regime::supported;
-    else if (m.rolls) m.regime = Regime::rolls;
-    else m.regime = Regime::dense;
+    const RegimeDecision d = decide_regime(m.basal_dilution, m.roll_strength, m.mean_vx, k);
+    m.regime = d.regime;
+    m.rolls = d.rolls;
     return m;
 }
 
