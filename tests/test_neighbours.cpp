@@ -145,6 +145,35 @@ TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread cou
     }
 }
 
+TEST_CASE("cells crowded with small grains around one large one: the cell list equals all pairs", "[neighbour]") {
+    // one grain of radius 2 sets cells of 2 (2 r_max) + skin = 4.3 D; 3 000 grains of radius
+    // 0.1-0.2 put about 30 in each cell, so a grain has hundreds of candidates: many vectors
+    // per candidate range, and the staged range of a cell and its forward runs (cell_grid.hpp)
+    // grows several times during a scan
+    const Domain box{{0, 0, 0}, {26, 22, 0}, {true, false, false}};
+    random_engine rng(77);
+    ParticleData p;
+    p.add(1, 2.0, sphere_mass(2.0, 1.0), {13.0, 11.0, 5.0});
+    for (std::size_t i = 0; i < 3000; ++i) {
+        const double r = uniform(rng, 0.1, 0.2);
+        p.add(static_cast<std::int64_t>(i + 2), r, sphere_mass(r, 1.0),
+              {uniform(rng, 0.0, 26.0), uniform(rng, 0.0, 22.0), uniform(rng, 0.0, 10.0)});
+    }
+    PairList ref;
+    AllPairs(0.3).update(p, box, ref);
+    REQUIRE(ref.size() > 500);
+    for (int threads : {1, 2, 3}) {
+        CellGrid grid;
+        grid.set_threads(threads);
+        PairList cells;
+        grid.build_pairs(p, box, 0.3, cells);
+        INFO("threads " << threads);
+        REQUIRE(grid.dims()[0] >= 3);  // the half stencil
+        CHECK(cells.first == ref.first);
+        CHECK(cells.second == ref.second);
+    }
+}
+
 TEST_CASE("pairs at the cutoff are decided as in double precision, also where floats are coarse", "[neighbour]") {
     // The cell list tests candidates on a single-precision copy of the positions and decides
     // those within its rounding band in double precision. Pairs 1e-9 of the cutoff inside or
