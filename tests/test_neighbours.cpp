@@ -35,6 +35,20 @@ ParticleData random_particles(std::size_t n, const Domain& d, std::uint64_t seed
     return p;
 }
 
+// the cell list of p on 1, 2 and 3 threads against ref, the all-pairs list of the same skin:
+// the same rows in the same canonical order
+void check_cell_lists(const ParticleData& p, const Domain& d, double skin, const PairList& ref) {
+    for (int threads : {1, 2, 3}) {
+        CellGrid grid;
+        grid.set_threads(threads);
+        PairList cells;
+        grid.build_pairs(p, d, skin, cells);
+        INFO("threads " << threads);
+        CHECK(cells.first == ref.first);
+        CHECK(cells.second == ref.second);
+    }
+}
+
 // pairs (by id) whose spheres overlap, from a candidate list
 std::set<std::pair<std::int64_t, std::int64_t>> contact_set(const ParticleData& p, const Domain& d, const PairList& l) {
     const auto L = d.periods();
@@ -118,14 +132,7 @@ TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread cou
         PairList ref;
         AllPairs(0.6).update(p, *d, ref);
         REQUIRE(ref.size() > 100);
-        for (int threads : {1, 2, 3}) {
-            CellGrid grid;
-            grid.set_threads(threads);
-            PairList cells;
-            grid.build_pairs(p, *d, 0.6, cells);
-            CHECK(cells.first == ref.first);  // the same rows in the same canonical order
-            CHECK(cells.second == ref.second);
-        }
+        check_cell_lists(p, *d, 0.6, ref);
     }
     SECTION("a list long enough for the threaded sort (rows split between threads)") {
         const Domain wide{{0, 0, 0}, {30, 30, 0}, {true, false, false}};
@@ -133,15 +140,7 @@ TEST_CASE("cell lists equal the all-pairs list pair for pair, for any thread cou
         PairList ref;
         AllPairs(0.6).update(p, wide, ref);
         REQUIRE(ref.size() > 8192);  // CellGrid sorts rows on several threads above this
-        for (int threads : {1, 2, 3}) {
-            CellGrid grid;
-            grid.set_threads(threads);
-            PairList cells;
-            grid.build_pairs(p, wide, 0.6, cells);
-            INFO("threads " << threads);
-            CHECK(cells.first == ref.first);
-            CHECK(cells.second == ref.second);
-        }
+        check_cell_lists(p, wide, 0.6, ref);
     }
 }
 
@@ -162,16 +161,11 @@ TEST_CASE("cells crowded with small grains around one large one: the cell list e
     PairList ref;
     AllPairs(0.3).update(p, box, ref);
     REQUIRE(ref.size() > 500);
-    for (int threads : {1, 2, 3}) {
-        CellGrid grid;
-        grid.set_threads(threads);
-        PairList cells;
-        grid.build_pairs(p, box, 0.3, cells);
-        INFO("threads " << threads);
-        REQUIRE(grid.dims()[0] >= 3);  // the half stencil
-        CHECK(cells.first == ref.first);
-        CHECK(cells.second == ref.second);
-    }
+    CellGrid grid;
+    PairList cells;
+    grid.build_pairs(p, box, 0.3, cells);
+    REQUIRE(grid.dims()[0] >= 3);  // the half stencil
+    check_cell_lists(p, box, 0.3, ref);
 }
 
 TEST_CASE("pairs at the cutoff are decided as in double precision, also where floats are coarse", "[neighbour]") {
