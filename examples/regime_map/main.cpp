@@ -102,7 +102,7 @@ int main(int argc, char** argv) {
             if (rec.text("regime") == to_string(d.regime) && (rec.number("rolls") != 0) == d.rolls) continue;
             rec.set("regime", to_string(d.regime));
             rec.set("rolls", d.rolls);
-            rec.write(out + "/" + cases[q].name + "/result.json");
+            rec.write(case_result_path(cli.options, cases[q]));
         }
         const std::vector<std::string> keys{
             "name", "mixture", "angle", "tan_angle", "particles", "regime", "rolls", "basal_dilution", "roll_strength",

@@ -142,9 +142,9 @@ int main(int argc, char** argv) {
             rec.set("spot_right_predicted_z", met.max_predicted_right.z);
         };
         std::vector<Record> records = run_cases({c}, cli.options);
-        const std::string folder = out + "/" + c.name;
+        const std::string folder = case_folder(cli.options, c);
         analyse(c, folder, records.front());
-        records.front().write(folder + "/result.json");
+        records.front().write(case_result_path(cli.options, c));
         const Record& r = records.front();
         write_summary(out + "/summary.csv", records,
                       {"name", "angle", "particles", "threshold_used", "region_cells", "w0", "exponent", "rms", "bias",

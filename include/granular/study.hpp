@@ -346,14 +346,21 @@ inline void write_parameters(const std::string& path, const std::string& program
     write_file_atomically(path, s);
 }
 
+/// A case's folder, OUTPUT/<case name>, and its result record in it (written last by
+/// run_case; a study that redoes an analysis of a finished case re-writes it).
+inline std::string case_folder(const StudyOptions& opt, const CaseSpec& spec) { return opt.output + "/" + spec.name; }
+inline std::string case_result_path(const StudyOptions& opt, const CaseSpec& spec) {
+    return case_folder(opt, spec) + "/result.json";
+}
+
 /// Called after a case finished, before result.json is written: add study-specific entries.
 using Analyse = std::function<void(const CaseSpec&, const RunResult&, const std::string& folder, Record&)>;
 
 /// Run one case in OUTPUT/<name>/ (or skip / resume it, see the file comment).
 inline Record run_case(const CaseSpec& spec, const StudyOptions& opt, const Analyse& analyse = {},
                        bool line_progress = false) {
-    const std::string folder = opt.output + "/" + spec.name;
-    const std::string result_path = folder + "/result.json";
+    const std::string folder = case_folder(opt, spec);
+    const std::string result_path = case_result_path(opt, spec);
     const std::string fp = spec.fingerprint();
     if (opt.fresh && fs::exists(folder)) fs::remove_all(folder);
     if (fs::exists(result_path)) {

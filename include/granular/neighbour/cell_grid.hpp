@@ -258,6 +258,10 @@ private:
         const std::array<float, 3> Lf{static_cast<float>(L[0]), static_cast<float>(L[1]), static_cast<float>(L[2])};
         const std::array<float, 3> hf{static_cast<float>(h[0]), static_cast<float>(h[1]), static_cast<float>(h[2])};
         std::size_t used = out.used;
+        // room for `candidates` more pairs past `used` (rare: grow by a quarter; the buffer is kept)
+        auto make_room = [&out, &used](std::size_t candidates) {
+            if (used + candidates > out.size()) resize_exactly(out, std::max(out.size() + out.size() / 4, used + candidates + 64));
+        };
         std::array<std::size_t, 27> nb{};
         std::array<std::pair<std::size_t, std::size_t>, 27> runs{};  // (at most 7 with the half stencil)
 #if defined(__AVX512F__)
@@ -302,10 +306,7 @@ private:
                     for (std::size_t k = 0, at = m; k < nruns; at += runs[k].second - runs[k].first, ++k)
                         stage.copy(at, runs[k].first, runs[k].second, sorted, px, py, pz, pr);
                     for (std::size_t t = 0; t < m; ++t) {
-                        // room for every candidate (each may be kept) and the whole-vector stores
-                        const std::size_t candidates = staged - t - 1 + store_slack;
-                        if (used + candidates > out.size())  // rare: grow by a quarter (the buffer is kept)
-                            resize_exactly(out, std::max(out.size() + out.size() / 4, used + candidates + 64));
+                        make_room(staged - t - 1 + store_slack);  // every candidate may be kept; whole-vector stores
                         const std::size_t q = cell_begin + t;
                         const RangeTest16<Periodic> t16{stage.index.data(), stage.x.data(), stage.y.data(), stage.z.data(),
                                                         stage.r.data(), sorted[q], px[q], py[q], pz[q], pr[q] + skin_f,
@@ -318,10 +319,7 @@ private:
                 for (std::size_t q = cell_begin; q < cell_end; ++q) {
                     // room for every candidate of q: each is written, and kept (o advances) if near;
                     // the vector test also writes whole vectors of 8 pairs past its last kept one
-                    const std::size_t candidates = in_runs + (Half ? cell_end - q - 1 : 0) + store_slack;
-                    if (used + candidates > out.size()) {  // rare: grow by a quarter (the buffer is kept)
-                        resize_exactly(out, std::max(out.size() + out.size() / 4, used + candidates + 64));
-                    }
+                    make_room(in_runs + (Half ? cell_end - q - 1 : 0) + store_slack);
                     Pair* o = out.data() + used;
                     const index i = sorted[q];
                     const float xi = px[q], yi = py[q], zi = pz[q];
@@ -568,13 +566,17 @@ private:
     };
 
 #if defined(__AVX512F__)
+    /// The first min(left, 16) lanes of a 16-lane vector.
+    static __mmask16 first_lanes(std::size_t left) noexcept {
+        return static_cast<__mmask16>(left >= 16 ? 0xFFFFu : (1u << left) - 1u);
+    }
     /// A cell's grains and its forward runs' grains copied into one range (scan_cells):
     /// indices, packed positions and radii, the same floats as the packed arrays.
     struct Staged {
         std::vector<PairList::index_type> index;
         std::vector<float> x, y, z, r;
-        void fit(std::size_t n) {
-            if (index.size() >= n + 16) return;
+        void fit(std::size_t n) {  // (masked loads and stores: no room past n needed)
+            if (index.size() >= n) return;
             n += 64;
             index.resize(n); x.resize(n); y.resize(n); z.resize(n); r.resize(n);
         }
@@ -583,8 +585,7 @@ private:
         void copy(std::size_t at, std::size_t b, std::size_t e, const PairList::index_type* sorted, const float* px,
                   const float* py, const float* pz, const float* pr) noexcept {
             for (; b < e; b += 16, at += 16) {
-                const std::size_t left = e - b;
-                const auto m = static_cast<__mmask16>(left >= 16 ? 0xFFFFu : (1u << left) - 1u);
+                const __mmask16 m = first_lanes(e - b);
                 _mm512_mask_storeu_epi32(index.data() + at, m, _mm512_maskz_loadu_epi32(m, sorted + b));
                 _mm512_mask_storeu_ps(x.data() + at, m, _mm512_maskz_loadu_ps(m, px + b));
                 _mm512_mask_storeu_ps(y.data() + at, m, _mm512_maskz_loadu_ps(m, py + b));
@@ -623,8 +624,7 @@ private:
             const __m512 vband = _mm512_set1_ps(band);
             const __m512i vi = _mm512_set1_epi32(static_cast<int>(i));
             for (std::size_t s = b; s < e; s += 16) {
-                const std::size_t left = e - s;
-                const auto m = static_cast<__mmask16>(left >= 16 ? 0xFFFFu : (1u << left) - 1u);
+                const __mmask16 m = first_lanes(e - s);
                 const __m512 dx = wrap<(Periodic & 1u) != 0>(_mm512_sub_ps(vx, _mm512_maskz_loadu_ps(m, px + s)), Lx, hx);
                 const __m512 dy = wrap<(Periodic & 2u) != 0>(_mm512_sub_ps(vy, _mm512_maskz_loadu_ps(m, py + s)), Ly, hy);
                 const __m512 dz = wrap<(Periodic & 4u) != 0>(_mm512_sub_ps(vz, _mm512_maskz_loadu_ps(m, pz + s)), Lz, hz);
