@@ -69,6 +69,7 @@ void run_benchmark(const BenchOptions& opt) {
     };
     if (report) print_report("report before");
     sim.reset_profile();
+    const granular::ListBuildTimes builds0 = sim.neighbours().build_times();
     const std::size_t rebuilds0 = sim.neighbours().rebuild_count();
     const auto t0 = std::chrono::steady_clock::now();
     sim.run(steps);
@@ -104,6 +105,19 @@ void run_benchmark(const BenchOptions& opt) {
             {"checks", q.checks}};
         for (const auto& [name, t] : rows)
             fmt::print("  {:<46} {:8.2f}  {:5.1f} %\n", name, t * per, 100.0 * t / q.total());
+        if (q.rebuilds > 0) {
+            const double at = 1e6 / static_cast<double>(q.rebuilds);
+            fmt::print("per rebuild (us): list {:.1f}, wall lists {:.1f}, chunks {:.1f}, begin order {:.1f}\n",
+                       q.rebuild_list * at, q.rebuild_walls * at, q.rebuild_chunks * at, q.rebuild_begin_order * at);
+            {
+                const auto b = sim.neighbours().build_times().since(builds0);
+                const double per_build = 1e6 / static_cast<double>(std::max<std::size_t>(1, b.builds));
+                fmt::print("per list build (us, {} builds): grid {:.1f}, binning {:.1f}, packing {:.1f}, scan {:.1f}, "
+                           "sort {:.1f}, history {:.1f}, reference {:.1f}\n",
+                           b.builds, b.grid * per_build, b.bin * per_build, b.pack * per_build, b.scan * per_build,
+                           b.sort * per_build, b.history * per_build, b.reference * per_build);
+            }
+        }
         if (!q.thread_busy.empty()) {
             fmt::print("busy time per thread in the threaded force pass (us per step):");
             for (const double t : q.thread_busy) fmt::print(" {:.2f}", t * per);

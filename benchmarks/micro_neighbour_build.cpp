@@ -9,12 +9,22 @@
 #include <granular/bench_state.hpp>
 #include <granular/boundary/chute.hpp>
 #include <granular/neighbour/cell_grid.hpp>
+#include <granular/neighbour/spatial_sort.hpp>
 
 using namespace granular;
 
 namespace {
+// The state's grains in the simulator's order: it sorts them spatially (spatial_order, cells of
+// one diameter 2 r_max) before its first step, and every SimulationOptions::sort_every steps.
+// The file's own order made the list's rows come out of the scan in another order, which the
+// sort of the pairs is sensitive to (the twenty-first session's figures on; docs/performance.md).
 const StateSetup& bench_state() {
-    static const StateSetup s = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+    static const StateSetup s = [] {
+        StateSetup t = setup_from_state_file(std::string(GRANULAR_SHARED_DIR) + "/bench/chute35_mono_state.txt");
+        ParticleData& p = t.state.particles;
+        p.permute(spatial_order(p, ChuteBoundary(t.length, t.width, t.angle).domain(), 2.0 * p.max_radius()));
+        return t;
+    }();
     return s;
 }
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <string>
 #include <utility>
 
 #ifdef _OPENMP
@@ -710,6 +711,79 @@ TEST_CASE("sparse pair history: springs only for touched pairs, in any segmentat
         CHECK_THAT(l.invariant_violation(), Catch::Contains("touched pairs"));
         l.touched.pop_back();
         CHECK_THAT(l.invariant_violation(), Catch::Contains("differ in length"));
+    }
+}
+
+TEST_CASE("a long list's springs are carried on several threads as on one (brute-force match)",
+          "[neighbour][history][threads]") {
+    // 30 000 pairs over 6 000 particles (above PairList's threshold for the threaded carry),
+    // every seventh with a spring, in three segments as a three-thread simulator holds them;
+    // the new list keeps two pairs in three and adds new ones. Each carried spring must be the
+    // old spring of the same (first, second), found here by a map.
+    static constexpr PairList::index_type n = 6000;
+    auto make_old = [] {
+        PairList l;
+        for (PairList::index_type i = 0; i < n; ++i)
+            for (PairList::index_type j = i + 1; j < std::min<PairList::index_type>(n, i + 6); ++j) {
+                l.first.push_back(i);
+                l.second.push_back(j);
+            }
+        std::vector<Vec3> dense(l.size());
+        for (std::size_t k = 0; k < l.size(); k += 7)
+            dense[k] = {1.0 + static_cast<double>(k), -0.25 * static_cast<double>(k), 1e-3 * static_cast<double>(k % 11)};
+        l.set_history(dense);
+        const std::size_t np = l.size();
+        l.resegment(std::vector<std::size_t>{0, np / 3 + 5, 2 * np / 3 - 4, np});
+        REQUIRE(l.segment_count() == 3);
+        return l;
+    };
+    const PairList old = make_old();
+    REQUIRE(old.size() > 16384 * 3 / 2);
+    std::map<std::pair<PairList::index_type, PairList::index_type>, Vec3> spring_of;
+    old.for_each_spring([&](std::size_t k, const Vec3& h) { spring_of[{old.first[k], old.second[k]}] = h; });
+    auto new_pairs = [&](bool reversed) {
+        std::vector<PairList::index_type> f, s;
+        for (std::size_t k = 0; k < old.size(); ++k) {
+            if (k % 3 != 2) { f.push_back(old.first[k]); s.push_back(old.second[k]); }
+            if ((k + 1 == old.size() || old.first[k + 1] != old.first[k]) && old.first[k] + 7 < n) {
+                f.push_back(old.first[k]);  // a new pair, after the row's old ones
+                s.push_back(old.first[k] + 7);
+            }
+        }
+        if (reversed) { std::reverse(f.begin(), f.end()); std::reverse(s.begin(), s.end()); }
+        return std::pair{f, s};
+    };
+    auto check_carried = [&](const PairList& l) {
+        REQUIRE(l.invariant_violation().empty());
+        const auto h = l.history();
+        std::size_t wrong = 0, expected_carried = 0;
+        for (std::size_t k = 0; k < l.size(); ++k) {
+            const auto it = spring_of.find({l.first[k], l.second[k]});
+            const Vec3 expected = it == spring_of.end() ? Vec3{} : it->second;
+            if (!(h[k] == expected)) {  // (a CHECK per mismatch only: 30 000 pairs)
+                ++wrong;
+                CHECK(h[k] == expected);
+            }
+            expected_carried += it == spring_of.end() ? 0 : 1;
+        }
+        CHECK(wrong == 0);
+        CHECK(l.spring_count() == expected_carried);
+        CHECK(expected_carried > 2000);
+    };
+    for (const int threads : {1, 2, 3, 4}) {
+        INFO("threads " << threads);
+        SECTION("both lists in canonical order (the merge), threads " + std::to_string(threads)) {
+            PairList l = old;
+            auto [f, s] = new_pairs(false);
+            l.assign(std::move(f), std::move(s), n, threads);
+            check_carried(l);
+        }
+        SECTION("a new list out of order (the row lookup), threads " + std::to_string(threads)) {
+            PairList l = old;
+            auto [f, s] = new_pairs(true);
+            l.assign(std::move(f), std::move(s), n, threads);
+            check_carried(l);
+        }
     }
 }
 

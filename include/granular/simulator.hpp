@@ -13,6 +13,7 @@
 // fixed order, so the trajectory is bit-identical for every thread count.
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -131,6 +132,9 @@ struct StepProfile {
     double sort = 0.0;             ///< spatial sorts
     double neighbour_check = 0.0;  ///< neighbour update without rebuild
     double neighbour_build = 0.0;  ///< neighbour rebuilds, wall candidate lists, chunking
+    /// the parts of neighbour_build at the rebuilds: the list (the neighbour search's update),
+    /// the wall candidate lists, the chunks (with the springs' segments), the ahead begin's order
+    double rebuild_list = 0.0, rebuild_walls = 0.0, rebuild_chunks = 0.0, rebuild_begin_order = 0.0;
     double pairs = 0.0;            ///< body forces, touch test and contact kernel over the pair list
     double pair_wait = 0.0;        ///< threads: barrier after the pairs
     double pair_records = 0.0;     ///< threads: adding the recorded pair forces
@@ -691,7 +695,9 @@ private:
             rebuilt = neighbours_.update(p_, domain, pairs_);
         }
         moved_known_ = false;
+        const double t_list = profile_now();
         if (rebuilt || !wall_lists_current_) build_wall_candidates();
+        const double t_walls = profile_now();
         if constexpr (begins_ahead) {
             if (rebuilt) {  // the new list's reference is the current positions (frame shift reset)
                 begin_max2_ = 0.0;
@@ -704,6 +710,7 @@ private:
             pair_chunk_.back() != pairs_.size())
             build_chunks();
         if (!pairs_.segmented_as(pair_chunk_)) pairs_.resegment(pair_chunk_);  // a segment of springs per chunk
+        const double t_chunks = profile_now();
         if constexpr (begins_ahead) {
             if ((begin_ahead_enabled() || threads_begin_ahead()) &&
                 (rebuilt || begin_order_chunks_ != chunk_ || begin_order_pairs_ != pairs_.size()))
@@ -714,6 +721,12 @@ private:
             profile_.sort += t1 - t0;
             (rebuilt ? profile_.neighbour_build : profile_.neighbour_check) += t2 - t1;
             profile_.rebuilds += rebuilt ? 1 : 0;
+            if (rebuilt) {
+                profile_.rebuild_list += t_list - t1;
+                profile_.rebuild_walls += t_walls - t_list;
+                profile_.rebuild_chunks += t_chunks - t_walls;
+                profile_.rebuild_begin_order += t2 - t_chunks;
+            }
         }
         moved_.resize(chunk_.size() - 1);
         decide_near(rebuilt);
@@ -991,7 +1004,10 @@ private:
         const auto *first = pairs_.first.data(), *second = pairs_.second.data();
         constexpr std::size_t reach = 4 * block_size;  // beyond it a pair's `second` counts as far
         std::size_t tail = n;
-        for (std::size_t k = 0; k < pairs_.size(); ++k)
+        const std::size_t np = pairs_.size();
+        [[maybe_unused]] const int T = rebuild_team();  // (read with OpenMP only)
+#pragma omp parallel for schedule(static) num_threads(T) if (T > 1) reduction(min : tail)
+        for (std::size_t k = 0; k < np; ++k)
             if (second[k] >= first[k] + reach) tail = std::min<std::size_t>(tail, second[k]);
         begin_block_at_.assign(C + 1, 0);
         for (std::size_t c = 0; c < C; ++c)
@@ -999,6 +1015,7 @@ private:
         begin_need_.assign(begin_block_at_[C], 0);
         reads_tail_.assign(C, 0);
         std::size_t span = block_size;  // grains begun but not kicked: [block start, need)
+#pragma omp parallel for schedule(static, 1) num_threads(T) if (T > 1) reduction(max : span)
         for (std::size_t c = 0; c < C; ++c) {
             const std::size_t b = chunk_[c], e = chunk_[c + 1];
             std::size_t* need = begin_need_.data() + begin_block_at_[c];
@@ -1106,7 +1123,18 @@ private:
             std::vector<std::uint64_t> cost(n + 1, 0);
             const auto* first = pairs_.first.data();
             const std::uint8_t* touched = pairs_.touched.data();
-            for (std::size_t k = 0; k < np; ++k) cost[first[k] + 1] += touched[k] != 0 ? 25u : 1u;
+            // the pairs' costs by row, each thread over a range of whole rows
+            const int T = rebuild_team();
+            auto row_start_at = [first, np](std::size_t k) {  // the first row boundary at or after k
+                while (k > 0 && k < np && first[k] == first[k - 1]) ++k;
+                return k;
+            };
+#pragma omp parallel for schedule(static) num_threads(T) if (T > 1)
+            for (int t = 0; t < T; ++t) {
+                const std::size_t kb = row_start_at(np * static_cast<std::size_t>(t) / static_cast<std::size_t>(T));
+                const std::size_t ke = row_start_at(np * static_cast<std::size_t>(t + 1) / static_cast<std::size_t>(T));
+                for (std::size_t k = kb; k < ke; ++k) cost[first[k] + 1] += touched[k] != 0 ? 25u : 1u;
+            }
             for (std::size_t i = 0; i < n; ++i) cost[i + 1] += cost[i] + 8u;
             // each chunk's share of the model cost follows the measured speed of its thread
             if (chunk_share_.size() != C) chunk_share_.assign(C, 1.0 / static_cast<double>(C));
@@ -1139,6 +1167,8 @@ private:
             mark_waiting_particles();
             // records are made for touching pairs only: room for what the touched pairs of the
             // last evaluation would record in the new chunk, + 25 % for contacts that begin
+            // (chunk by chunk on the team: each thread reserves its own chunk's records)
+#pragma omp parallel for schedule(static, 1) num_threads(T) if (T > 1)
             for (std::size_t q = 0; q < C; ++q) {
                 std::size_t local = 0, remote = 0, rows = 0, head_local = 0, head_rows = 0;
                 const std::size_t head_end = settled_from_[q];
@@ -1181,9 +1211,14 @@ private:
         const std::size_t C = chunk_.size() - 1;
         waits_for_records_.assign(p_.size(), 0);
         const auto* second = pairs_.second.data();
+        std::uint8_t* waits = waits_for_records_.data();
+        [[maybe_unused]] const int T = rebuild_team();  // (read with OpenMP only)
+        // chunk by chunk on the team; two chunks may mark the same grain (the same value:
+        // relaxed atomic stores, so that it is no data race)
+#pragma omp parallel for schedule(static, 1) num_threads(T) if (T > 1)
         for (std::size_t c = 0; c < C; ++c)
             for (std::size_t k = pair_chunk_[c]; k < pair_chunk_[c + 1]; ++k)
-                if (second[k] >= chunk_[c + 1]) waits_for_records_[second[k]] = 1;
+                if (second[k] >= chunk_[c + 1]) std::atomic_ref<std::uint8_t>(waits[second[k]]).store(1, std::memory_order_relaxed);
         // Chunk c's waiting grains: those near its start (reached from the chunk before), and,
         // when a periodic axis is the slowest of the sort, those across its seam, near the end of
         // the last chunk (reached from chunk 0's rows). Split at the chunk's middle: its head
@@ -1193,6 +1228,7 @@ private:
         // thread the tail after its sweep (tail_after_sweep).
         settled_from_.assign(C, 0);
         settled_to_.assign(C, 0);
+#pragma omp parallel for schedule(static, 1) num_threads(T) if (T > 1)
         for (std::size_t c = 0; c < C; ++c) {
             const std::size_t mid = chunk_[c] + (chunk_[c + 1] - chunk_[c]) / 2;
             std::size_t from = chunk_[c], to = chunk_[c + 1];
@@ -2439,31 +2475,76 @@ private:
     /// list by particle index (both sorted); every other particle's wall spring is zero.
     void build_wall_candidates() {
         const auto walls = boundary_.walls();
-        const double skin = neighbours_.skin();
-        const std::size_t n = p_.size();
-        wall_candidates_.resize(walls.size());
-        wall_spring_.resize(walls.size());
-        for (std::size_t w = 0; w < walls.size(); ++w) {
-            const Wall& wall = walls[w];
-            const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
-            std::vector<std::uint32_t> list;
-            std::vector<Vec3> spring;
-            list.reserve(wall_candidates_[w].size() + 16);
-            spring.reserve(wall_candidates_[w].size() + 16);
-            const auto& old_list = wall_candidates_[w];
-            const auto& old_spring = wall_spring_[w];
-            std::size_t q = 0;
-            for (std::size_t i = 0; i < n; ++i) {
-                if (!(wall.direction * (coord[i] - wall.position) < p_.radius[i] + skin)) continue;
-                while (q < old_list.size() && old_list[q] < i) ++q;
-                list.push_back(static_cast<std::uint32_t>(i));
-                spring.push_back(q < old_list.size() && old_list[q] == i ? old_spring[q] : Vec3{});
+        const std::size_t n = p_.size(), W = walls.size();
+        wall_candidates_.resize(W);
+        wall_spring_.resize(W);
+        const auto T = static_cast<std::size_t>(rebuild_team());
+        if (T == 1) {
+            for (std::size_t w = 0; w < W; ++w) {
+                std::vector<std::uint32_t> list;
+                std::vector<Vec3> spring;
+                list.reserve(wall_candidates_[w].size() + 16);
+                spring.reserve(wall_candidates_[w].size() + 16);
+                wall_candidates_in(w, 0, n, list, spring);
+                wall_candidates_[w].swap(list);
+                wall_spring_[w].swap(spring);
             }
-            wall_candidates_[w].swap(list);
-            wall_spring_[w].swap(spring);
+        } else {
+            // each thread the candidates of a range of the particles, then each wall's ranges
+            // joined in order
+            std::vector<std::vector<std::uint32_t>> lists(T * W);
+            std::vector<std::vector<Vec3>> springs(T * W);
+#pragma omp parallel num_threads(static_cast<int>(T))
+            {
+                const auto t = static_cast<std::size_t>(omp_get_thread_num()), nt = static_cast<std::size_t>(omp_get_num_threads());
+                for (std::size_t w = 0; w < W; ++w) {
+                    auto& list = lists[t * W + w];
+                    auto& spring = springs[t * W + w];
+                    list.reserve(wall_candidates_[w].size() / nt + 16);
+                    spring.reserve(wall_candidates_[w].size() / nt + 16);
+                    wall_candidates_in(w, n * t / nt, n * (t + 1) / nt, list, spring);
+                }
+#pragma omp barrier
+#pragma omp for schedule(static, 1)
+                for (std::size_t w = 0; w < W; ++w) {
+                    std::size_t count = 0;
+                    for (std::size_t u = 0; u < nt; ++u) count += lists[u * W + w].size();
+                    std::vector<std::uint32_t> list;
+                    std::vector<Vec3> spring;
+                    list.reserve(count);
+                    spring.reserve(count);
+                    for (std::size_t u = 0; u < nt; ++u) {
+                        list.insert(list.end(), lists[u * W + w].begin(), lists[u * W + w].end());
+                        spring.insert(spring.end(), springs[u * W + w].begin(), springs[u * W + w].end());
+                    }
+                    wall_candidates_[w].swap(list);
+                    wall_spring_[w].swap(spring);
+                }
+            }
         }
         wall_lists_current_ = true;
     }
+    /// The candidates of wall w among the particles [b, e), in increasing index, appended to
+    /// `list`, with their springs carried from the current candidate list (zero for new ones).
+    void wall_candidates_in(std::size_t w, std::size_t b, std::size_t e, std::vector<std::uint32_t>& list,
+                            std::vector<Vec3>& spring) const {
+        const Wall& wall = boundary_.walls()[w];
+        const double skin = neighbours_.skin();
+        const std::vector<double>& coord = wall.axis == 0 ? p_.x : wall.axis == 1 ? p_.y : p_.z;
+        const auto& old_list = wall_candidates_[w];
+        const auto& old_spring = wall_spring_[w];
+        auto q = static_cast<std::size_t>(std::lower_bound(old_list.begin(), old_list.end(), b) - old_list.begin());
+        for (std::size_t i = b; i < e; ++i) {
+            if (!(wall.direction * (coord[i] - wall.position) < p_.radius[i] + skin)) continue;
+            while (q < old_list.size() && old_list[q] < i) ++q;
+            list.push_back(static_cast<std::uint32_t>(i));
+            spring.push_back(q < old_list.size() && old_list[q] == i ? old_spring[q] : Vec3{});
+        }
+    }
+    /// Threads for the passes over the particles at a rebuild (chunks, wall lists, the ahead
+    /// begin's order): the team, from 2048 particles on (a parallel region's start costs more
+    /// than such a pass over fewer).
+    [[nodiscard]] int rebuild_team() const noexcept { return p_.size() >= 2048 ? options_.threads : 1; }
 
     /// Wall contacts of the particles of chunk c (each wall's candidates in that chunk).
     void wall_forces(std::size_t c) noexcept {

@@ -5,6 +5,7 @@
 // other axes span the particles' bounding box (the chute's open top has no upper bound).
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <utility>
@@ -26,6 +27,25 @@
 
 namespace granular {
 
+/// Seconds spent in the parts of the pair-list builds, summed over builds (profiles; the
+/// clock is read a few times per build, not per particle).
+struct ListBuildTimes {
+    double grid = 0.0;       ///< the grid's extent and cells
+    double bin = 0.0;        ///< the counting sort of the particles by cell
+    double pack = 0.0;       ///< the single-precision positions in cell order
+    double scan = 0.0;       ///< the candidate scan
+    double sort = 0.0;       ///< the pairs into canonical order
+    double history = 0.0;    ///< the contact history carried to the new list (PairList::assign)
+    double reference = 0.0;  ///< the reference positions of the rebuild test (VerletList)
+    std::size_t builds = 0;
+    [[nodiscard]] double total() const noexcept { return grid + bin + pack + scan + sort + history + reference; }
+    /// The times of the builds since `earlier` (a copy taken then).
+    [[nodiscard]] ListBuildTimes since(const ListBuildTimes& earlier) const noexcept {
+        return {grid - earlier.grid, bin - earlier.bin,   pack - earlier.pack,         scan - earlier.scan,
+                sort - earlier.sort, history - earlier.history, reference - earlier.reference, builds - earlier.builds};
+    }
+};
+
 class CellGrid {
 public:
     /// Build the half pair list of all pairs with |x_i - x_j| < r_i + r_j + skin.
@@ -44,8 +64,11 @@ public:
                 throw parameter_error(fmt::format(
                     "periodic length along axis {} = {:g} is outside the allowed range [2 (2 r_max + skin) = {:g}, inf)",
                     a, d.length(a), 2.0 * cutoff));
+        const double t0 = seconds_now();
         setup_grid(p, d, cutoff);
+        const double t1 = seconds_now();
         bin(p);
+        const double t2 = seconds_now();
         // positions (wrapped into the period on periodic axes, relative to the grid's origin)
         // and radii in cell order, in single precision: the candidate loop reads them
         // sequentially (16 B per particle instead of 32) and needs one compare-and-add per
@@ -53,6 +76,8 @@ public:
         packed_.resize(n);
         exact_ = {&p, L, inv, d.lower, d.periodic, skin};
         double largest = 0.0;  // of |packed coordinate| and of the periods
+        [[maybe_unused]] const int T = build_threads(n);  // (read with OpenMP only)
+#pragma omp parallel for schedule(static) num_threads(T) if (T > 1) reduction(max : largest)
         for (std::size_t q = 0; q < n; ++q) {
             const std::size_t i = sorted_[q];
             const auto c = exact_.position(i);
@@ -60,6 +85,7 @@ public:
             packed_.set(q, static_cast<float>(c[0] - origin_[0]), static_cast<float>(c[1] - origin_[1]),
                         static_cast<float>(c[2] - origin_[2]), static_cast<float>(p.radius[i]));
         }
+        const double t3 = seconds_now();
         for (int a = 0; a < 3; ++a)
             if (d.periodic[a]) largest = std::max(largest, L[a]);
         // Bound on |e_float - e| for e = |dx|^2 - (r_i + r_j + skin)^2 near the cutoff: each
@@ -80,10 +106,20 @@ public:
         const unsigned mask = (d.periodic[0] ? 1u : 0u) | (d.periodic[1] ? 2u : 0u) | (d.periodic[2] ? 4u : 0u);
         dispatch_scan(half, mask, skin, L, std::make_integer_sequence<unsigned, 8>{});
         exact_.p = nullptr;  // the particles are only read during the scan
+        const double t4 = seconds_now();
         // counting sort by first, then each row by second: a canonical order
         std::vector<index> first, second;
         sort_pairs(n, first, second);
-        list.assign(std::move(first), std::move(second), n);
+        const double t5 = seconds_now();
+        list.assign(std::move(first), std::move(second), n, threads_);
+        const double t6 = seconds_now();
+        times_.grid += t1 - t0;
+        times_.bin += t2 - t1;
+        times_.pack += t3 - t2;
+        times_.scan += t4 - t3;
+        times_.sort += t5 - t4;
+        times_.history += t6 - t5;
+        ++times_.builds;
         if (keep_buffers_) {
             // a first build (from an empty list) or one of another, larger particle set may
             // have left a part's buffer larger than it needs: keep at most what the next build
@@ -122,6 +158,8 @@ public:
     }
 
     [[nodiscard]] std::array<std::size_t, 3> dims() const noexcept { return dims_; }
+    /// Time spent in the parts of the builds so far (the reference field is the Verlet list's).
+    [[nodiscard]] const ListBuildTimes& build_times() const noexcept { return times_; }
     [[nodiscard]] std::size_t memory_bytes() const noexcept {
         std::size_t b = (cell_start_.capacity() + sorted_.capacity()) * sizeof(PairList::index_type) +
                         packed_.capacity_bytes();
@@ -131,6 +169,13 @@ public:
     }
 
 private:
+    static double seconds_now() noexcept {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    }
+    /// Below this many particles the packing of the positions runs on one thread: a parallel
+    /// region's start costs more than it does.
+    static constexpr std::size_t parallel_particles_min = 2048;
+    [[nodiscard]] int build_threads(std::size_t n) const noexcept { return n >= parallel_particles_min ? threads_ : 1; }
     /// Pairs found by one thread; a cache line of its own (no false sharing on its header).
     struct alignas(64) Found : std::vector<std::pair<PairList::index_type, PairList::index_type>> {
         std::size_t used = 0;  ///< pairs written during a scan (the vector is sized ahead)
@@ -368,6 +413,7 @@ private:
         std::vector<index> row(n + 2, 0);
         row[n + 1] = static_cast<index>(np);
         [[maybe_unused]] const int T = np > 8192 ? threads_ : 1;  // read with OpenMP only
+        std::vector<std::size_t> row_total(static_cast<std::size_t>(T), 0);  // pairs of each thread's rows
 #pragma omp parallel num_threads(T) if (T > 1)
         {
 #ifdef _OPENMP
@@ -380,10 +426,15 @@ private:
             for (const auto& f : found_)
                 for (const auto& [i, j] : f)
                     if (mine(i)) ++row[i + 1];
+            // the prefix sum over the rows: each thread over its own, then the totals before it
+            std::size_t mine_total = 0;
+            for (std::size_t i = rb; i < re; ++i) row[i + 1] = static_cast<index>(mine_total += row[i + 1]);
+            row_total[t] = mine_total;
 #pragma omp barrier
-#pragma omp single
-            for (std::size_t i = 0; i < n; ++i) row[i + 1] += row[i];
-            // (implicit barrier)
+            std::size_t before = 0;
+            for (std::size_t u = 0; u < t; ++u) before += row_total[u];
+            for (std::size_t i = rb; i < re; ++i) row[i + 1] += static_cast<index>(before);
+#pragma omp barrier
             for (const auto& f : found_)
                 for (const auto& [i, j] : f)
                     if (mine(i)) second[--row[i + 1]] = j;
@@ -498,7 +549,13 @@ private:
 
     /// Counting sort of the particles by cell: sorted_ in cell order, cell c holding
     /// sorted_[cell_start_[c], cell_start_[c + 1]). Each particle's cell is computed once, into
-    /// a buffer that lives only during the sort (4 bytes per particle).
+    /// a buffer that lives only during the sort (4 bytes per particle). One thread: two threaded
+    /// versions were slower on two threads at 9 167 grains with the vCPUs on two L3 caches
+    /// (each thread counting and placing a range of the particles with its own counts per
+    /// cell: 73 us per build against 63; each placing the particles of a range of cells, reading
+    /// every particle's cell: 85 us; twenty-first session, docs/performance.md): both threads
+    /// write or read every line of sorted_ or of the cells, half of them last written by the
+    /// other core.
     void bin(const ParticleData& p) {
         using index = PairList::index_type;
         const std::size_t n = p.size();
@@ -692,6 +749,7 @@ private:
     float band_ = 0.0f;  ///< candidates with |e_float| <= band_ are tested in double precision
     int threads_ = 1;
     bool keep_buffers_ = true;
+    ListBuildTimes times_;
     std::vector<PairList::index_type> cell_start_, sorted_;
     Packed packed_;
     std::vector<Found> found_;  ///< the pairs found in each part of the scan

@@ -26,6 +26,10 @@
 #include <utility>
 #include <vector>
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include "granular/vec3.hpp"
 #include "granular/vector_growth.hpp"
 
@@ -89,56 +93,107 @@ public:
     }
 
     /// Replace the pairs by (new_first, new_second), carrying the springs across (one segment
-    /// afterwards). `n_particles` bounds the particle indices.
+    /// afterwards). `n_particles` bounds the particle indices. With `threads` > 1 the passes
+    /// over the old and new pairs of the usual case (both lists in canonical order) run on
+    /// that many threads, each over a range of pairs; the result does not depend on it.
     void assign(std::vector<index_type>&& new_first, std::vector<index_type>&& new_second,
-                std::size_t n_particles) {
-        // 1. the old touched pairs in pair order, as keys first << 32 | second
-        const std::size_t active = spring_count();
+                std::size_t n_particles, int threads = 1) {
+        // 1. the old touched pairs in pair order, as keys first << 32 | second, segment by
+        //    segment (each from its springs' offset in the whole)
+        const std::size_t S = segments_.size();
+        std::vector<std::size_t> at(S + 1, 0);
+        for (std::size_t s = 0; s < S; ++s) at[s + 1] = at[s] + segments_[s].count;
+        const std::size_t active = at[S];
         std::vector<std::uint64_t> old_key(active);
         std::vector<Vec3> old_value(active);
-        bool old_in_order = true;  // keys strictly increasing (not after remap())
-        {
-            std::size_t a = 0;
-            for_each_spring([&](std::size_t k, const Vec3& h) {
+        const int T = threads > 1 && first.size() + new_first.size() >= parallel_pairs_min ? threads : 1;
+        std::vector<std::uint8_t> segment_in_order(S, 1);  // keys strictly increasing within it
+#pragma omp parallel for schedule(static) num_threads(T) if (T > 1)
+        for (std::size_t s = 0; s < S; ++s) {
+            const std::size_t e = s + 1 < S ? segments_[s + 1].begin : touched.size();
+            std::size_t a = at[s], pos = 0;
+            bool in_order = true;
+            for (std::size_t k = segments_[s].begin; k < e; ++k) {
+                if (!touched[k]) continue;
                 old_key[a] = pair_key(first[k], second[k]);
-                old_value[a] = h;
-                old_in_order = old_in_order && (a == 0 || old_key[a - 1] < old_key[a]);
+                old_value[a] = segments_[s].springs[pos++];
+                in_order = in_order && (a == at[s] || old_key[a - 1] < old_key[a]);
                 ++a;
-            });
+            }
+            segment_in_order[s] = in_order ? 1 : 0;
         }
+        bool old_in_order = true;  // (not after remap())
+        for (std::size_t s = 0; s < S; ++s) old_in_order = old_in_order && segment_in_order[s] != 0;
+        for (std::size_t s = 1; s < S && old_in_order; ++s)  // across the seams: segment s's first spring
+            if (at[s] > 0 && at[s] < active) old_in_order = old_key[at[s] - 1] < old_key[at[s]];
         first = std::move(new_first);
         second = std::move(new_second);
-        touched.assign(first.size(), 0);
+        const std::size_t np = first.size();
+        touched.resize(np);  // (every entry is written below)
         segments_.resize(1);  // keeps the first segment's storage
         auto& seg = segments_[0];
         seg.begin = 0;
         grow_springs(seg, active);
         // 2. both lists in canonical order (rows by first, each by second: every rebuild's):
-        //    one merge of the old touched pairs into the new list
-        std::size_t count = 0;
+        //    one merge of the old touched pairs into the new list, range by range of the new
+        //    pairs (each starting at its first key's place among the old keys); the springs
+        //    counted per range, then written from the ranges' offsets
         bool merged = old_in_order;
         if (merged) {
-            std::size_t a = 0;
-            std::uint64_t last = 0;
-            for (std::size_t k = 0; k < first.size(); ++k) {
-                const std::uint64_t key = pair_key(first[k], second[k]);
-                if (k > 0 && key <= last) {  // the new list is not in canonical order
-                    merged = false;
-                    break;
+            std::vector<std::size_t> found(static_cast<std::size_t>(T) + 1, 0);
+            std::vector<std::uint8_t> range_in_order(static_cast<std::size_t>(T), 1);
+#pragma omp parallel num_threads(T) if (T > 1)
+            {
+#ifdef _OPENMP
+                const auto t = static_cast<std::size_t>(omp_get_thread_num()), nt = static_cast<std::size_t>(omp_get_num_threads());
+#else
+                const std::size_t t = 0, nt = 1;
+#endif
+                const std::size_t kb = np * t / nt, ke = np * (t + 1) / nt;
+                std::uint64_t last = kb > 0 ? pair_key(first[kb - 1], second[kb - 1]) : 0;
+                const std::size_t a0 = kb < ke ? static_cast<std::size_t>(
+                                                     std::lower_bound(old_key.begin(), old_key.end(), pair_key(first[kb], second[kb])) -
+                                                     old_key.begin())
+                                               : active;
+                std::size_t a = a0, count = 0;
+                bool in_order = true;
+                for (std::size_t k = kb; k < ke; ++k) {
+                    const std::uint64_t key = pair_key(first[k], second[k]);
+                    in_order = in_order && (k == 0 || last < key);
+                    last = key;
+                    while (a < active && old_key[a] < key) ++a;
+                    const bool carried = a < active && old_key[a] == key;
+                    touched[k] = carried ? 1 : 0;
+                    count += carried ? 1 : 0;
+                    a += carried ? 1 : 0;
                 }
-                last = key;
-                while (a < active && old_key[a] < key) ++a;
-                if (a < active && old_key[a] == key) {
-                    touched[k] = 1;
-                    seg.springs[count++] = old_value[a++];
+                found[t + 1] = count;
+                range_in_order[t] = in_order ? 1 : 0;
+#pragma omp barrier
+                bool all_in_order = true;
+                std::size_t out = 0;
+                for (std::size_t u = 0; u < nt; ++u) all_in_order = all_in_order && range_in_order[u] != 0;
+                for (std::size_t u = 0; u < t; ++u) out += found[u + 1];
+                if (all_in_order) {
+                    a = a0;
+                    for (std::size_t k = kb; k < ke; ++k) {
+                        if (!touched[k]) continue;
+                        const std::uint64_t key = pair_key(first[k], second[k]);
+                        while (old_key[a] < key) ++a;  // (it is there: the count above found it)
+                        seg.springs[out++] = old_value[a++];
+                    }
                 }
             }
+            for (std::size_t u = 0; u < range_in_order.size(); ++u) merged = merged && range_in_order[u] != 0;
+            std::size_t count = 0;
+            for (const std::size_t c : found) count += c;
+            seg.count = count;
         }
         // 3. otherwise the old touched pairs counting-sorted by first, and each new pair looked
         //    up in its old row (a short linear scan)
         if (!merged) {
             std::fill(touched.begin(), touched.end(), std::uint8_t{0});
-            count = 0;
+            std::size_t count = 0;
             std::vector<index_type> row_start(n_particles + 1, 0), row_partner(active);
             std::vector<Vec3> by_row(active);
             for (std::size_t a = 0; a < active; ++a) ++row_start[key_first(old_key[a]) + 1];
@@ -149,7 +204,7 @@ public:
                 row_partner[slot] = key_second(old_key[a]);
                 by_row[slot] = old_value[a];
             }
-            for (std::size_t k = 0; k < first.size(); ++k) {
+            for (std::size_t k = 0; k < np; ++k) {
                 const index_type i = first[k], j = second[k];
                 for (auto r = row_start[i]; r < row_start[i + 1]; ++r)
                     if (row_partner[r] == j) {
@@ -158,8 +213,8 @@ public:
                         break;
                     }
             }
+            seg.count = count;
         }
-        seg.count = count;
     }
 
     /// Particles were reordered: old index a is now new_index_of_old[a]. Re-orients pairs
@@ -271,6 +326,9 @@ public:
     }
 
 private:
+    /// Below this many pairs (old and new) assign() runs on one thread: a parallel region's
+    /// start costs more than its passes.
+    static constexpr std::size_t parallel_pairs_min = 16384;
     std::vector<SpringSegment> segments_ = std::vector<SpringSegment>(1);
     /// Room for n springs in a segment: by a quarter at least, reserved exactly (the segments
     /// follow the threads' chunks; vector_growth.hpp).

@@ -15,6 +15,7 @@
 // pair is missed.
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <limits>
 #include <cmath>
 #include <vector>
@@ -52,7 +53,9 @@ public:
             return false;
         }
         grid_.build_pairs(p, d, skin_, list);
+        const auto t0 = std::chrono::steady_clock::now();
         store_reference(p);
+        reference_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         reset_frame();
         stale_ = false;
         ++rebuilds_;
@@ -154,7 +157,16 @@ public:
         return (x0_.capacity() + y0_.capacity() + z0_.capacity()) * sizeof(float) + grid_.memory_bytes();
     }
 
-    void set_threads(int threads) { grid_.set_threads(threads); }
+    void set_threads(int threads) {
+        grid_.set_threads(threads);
+        threads_ = threads;
+    }
+    /// Time spent in the parts of the rebuilds so far (profiles).
+    [[nodiscard]] ListBuildTimes build_times() const noexcept {
+        ListBuildTimes t = grid_.build_times();
+        t.reference = reference_seconds_;
+        return t;
+    }
     /// Keep the cell list's build buffers between rebuilds (default; faster) or release them
     /// (about 43 bytes per particle less between rebuilds); see CellGrid::keep_buffers.
     void keep_rebuild_buffers(bool keep) noexcept { grid_.keep_buffers(keep); }
@@ -242,6 +254,8 @@ private:
         y0_.resize(n);
         z0_.resize(n);
         double mx = 0.0, my = 0.0, mz = 0.0;
+        [[maybe_unused]] const int T = n >= 2048 ? threads_ : 1;  // (read with OpenMP only)
+#pragma omp parallel for schedule(static) num_threads(T) if (T > 1) reduction(max : mx, my, mz)
         for (std::size_t i = 0; i < n; ++i) {
             x0_[i] = static_cast<float>(p.x[i]);
             y0_[i] = static_cast<float>(p.y[i]);
@@ -263,6 +277,8 @@ private:
     std::array<double, 3> last_{};       ///< the flow's displacement at the last update, unwrapped
     bool stale_ = true;
     std::size_t rebuilds_ = 0;
+    int threads_ = 1;
+    double reference_seconds_ = 0.0;  ///< in store_reference (build_times)
     CellGrid grid_;
     std::vector<float> x0_, y0_, z0_;
 };
