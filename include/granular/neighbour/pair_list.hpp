@@ -157,6 +157,7 @@ public:
                                                : active;
                 std::size_t a = a0, count = 0;
                 bool in_order = true;
+                const bool alone = nt == 1;  // then the springs are written in this pass
                 for (std::size_t k = kb; k < ke; ++k) {
                     const std::uint64_t key = pair_key(first[k], second[k]);
                     in_order = in_order && (k == 0 || last < key);
@@ -164,6 +165,7 @@ public:
                     while (a < active && old_key[a] < key) ++a;
                     const bool carried = a < active && old_key[a] == key;
                     touched[k] = carried ? 1 : 0;
+                    if (alone && carried) seg.springs[count] = old_value[a];
                     count += carried ? 1 : 0;
                     a += carried ? 1 : 0;
                 }
@@ -174,7 +176,7 @@ public:
                 std::size_t out = 0;
                 for (std::size_t u = 0; u < nt; ++u) all_in_order = all_in_order && range_in_order[u] != 0;
                 for (std::size_t u = 0; u < t; ++u) out += found[u + 1];
-                if (all_in_order) {
+                if (all_in_order && !alone) {
                     a = a0;
                     for (std::size_t k = kb; k < ke; ++k) {
                         if (!touched[k]) continue;
