@@ -8,6 +8,8 @@
 #include <sstream>
 #include <string>
 
+#include <fmt/format.h>
+
 #include <granular/chute.hpp>
 #include <granular/checkpoint.hpp>
 #include <granular/coarse_graining.hpp>
@@ -30,7 +32,9 @@ ChuteParameters small_chute() {
     return c;
 }
 
-ChuteSimulation make_sim(const ChuteParameters& c) { return make_chute_simulation(c, paper_materials(), SimulationOptions{2e-5}); }
+ChuteSimulation make_sim(const ChuteParameters& c, double skin = default_verlet_skin) {
+    return make_chute_simulation(c, paper_materials(), SimulationOptions{2e-5}, skin);
+}
 
 std::string scratch(const std::string& name) {
     const fs::path p = fs::path(GRANULAR_BINARY_DIR) / "test_checkpoint" / name;
@@ -282,4 +286,49 @@ TEST_CASE("run driver: resume from its last checkpoint gives the uninterrupted r
     auto e = make_sim(c);
     RunDriver de(e, cgr, plan, b_dir, "other parameters", Progress(true));
     CHECK_THROWS_WITH(de.resume(), Catch::Contains("checkpoint.bin") && Catch::Contains("other parameters"));
+}
+
+TEST_CASE("a run's fingerprint leaves out the Verlet skin: a checkpoint of another skin resumes to the same files",
+          "[checkpoint][driver]") {
+    CHECK(result_fingerprint("granular 0.1.0 | dt=2e-05 skin=0.029999999999999999 grid=0.25 | plan") ==
+          "granular 0.1.0 | dt=2e-05 grid=0.25 | plan");
+    CHECK(result_fingerprint("a skin=0.03 b skin=0.05") == "a b");
+    CHECK(result_fingerprint("last skin=0.05") == "last");
+    CHECK(result_fingerprint("no skin here: dt=1") == "no skin here: dt=1");  // ("skin" without " skin=")
+    CHECK(result_fingerprint("dt=2e-05 skin=0.03") != result_fingerprint("dt=3e-05 skin=0.03"));
+    // The trajectory does not depend on the skin, so a run checkpointed with the skin 0.03 D
+    // (the default until the twenty-first session) and resumed with 0.05 D gives the files of
+    // an uninterrupted run with 0.05 D.
+    const auto c = small_chute();
+    RunPlan plan;
+    plan.max_transient = 0.1;
+    plan.average_time = 0.06;
+    plan.sample_every = 0.004;
+    plan.cg_every = 0.004;
+    plan.checkpoint_every = 0.05;
+    plan.steady.window = 0.02;
+    plan.snapshots_per_block = 3;
+    cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, 12), {.cutoff = 2, .grid_spacing = 0.5});
+    const std::string old_dir = scratch("skin_old"), new_dir = scratch("skin_new");
+    auto fingerprint = [](double skin) { return fmt::format("case dt=2e-05 skin={:.17g} grid=0.5", skin); };
+    auto a = make_sim(c, 0.03);
+    RunDriver da(a, cgr, plan, old_dir, fingerprint(0.03), Progress(true));
+    da.run();
+    auto u = make_sim(c, 0.05);
+    RunDriver du(u, cgr, plan, new_dir, fingerprint(0.05), Progress(true));
+    du.run();
+    for (const char* f : {"fields.csv", "fields.vti", "final_state.txt", "steady_state.csv"}) fs::remove(old_dir + "/" + f);
+    auto b = make_sim(c, 0.05);
+    RunDriver db(b, cgr, plan, old_dir, fingerprint(0.05), Progress(true));
+    REQUIRE(db.resume());
+    db.run();
+    require_same_state(u, b);
+    for (const char* f : {"timeseries.csv", "fields.csv", "fields.vti", "final_state.txt", "steady_state.csv"}) {
+        INFO(f);
+        CHECK(slurp(new_dir + "/" + f) == slurp(old_dir + "/" + f));
+    }
+    // another time step is still refused
+    auto e = make_sim(c, 0.05);
+    RunDriver de(e, cgr, plan, old_dir, "case dt=3e-05 skin=0.05 grid=0.5", Progress(true));
+    CHECK_THROWS_WITH(de.resume(), Catch::Contains("other parameters"));
 }

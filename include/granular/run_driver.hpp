@@ -51,6 +51,27 @@
 
 namespace granular {
 
+/// A run's fingerprint without the settings that do not change its results: every " skin=..."
+/// token (the Verlet skin; the trajectory does not depend on it). Checkpoints and finished
+/// cases are matched on this, so a folder written with another skin resumes (the default skin
+/// was 0.03 D until the twenty-first session, 0.05 D since).
+inline std::string result_fingerprint(std::string_view fingerprint) {
+    std::string out;
+    out.reserve(fingerprint.size());
+    constexpr std::string_view token = " skin=";
+    for (std::size_t at = 0; at < fingerprint.size();) {
+        const std::size_t found = fingerprint.find(token, at);
+        if (found == std::string_view::npos) {
+            out.append(fingerprint.substr(at));
+            break;
+        }
+        out.append(fingerprint.substr(at, found - at));
+        const std::size_t end = fingerprint.find(' ', found + token.size());
+        at = end == std::string_view::npos ? fingerprint.size() : end;
+    }
+    return out;
+}
+
 /// Progress on stderr: simulated time, percentage, particle-steps/s, ETA. On a terminal one
 /// line rewritten every 2 s; otherwise (log files, parallel runs) a new line every 10 s.
 class Progress {
@@ -345,7 +366,7 @@ private:
         for (const char* need : {"fingerprint", "driver", "steady", "cg_average"})
             if (!cp.has(need))
                 throw file_error(fmt::format("{}: not a run-driver checkpoint (section '{}' missing)", path, need));
-        if (cp.sections.at("fingerprint") != fingerprint_)
+        if (result_fingerprint(cp.sections.at("fingerprint")) != result_fingerprint(fingerprint_))
             throw file_error(fmt::format("{}: the checkpoint was written for other parameters:\n  checkpoint: {}\n  "
                                          "this run:   {}\nremove the folder (or use --fresh) to start again",
                                          path, cp.sections.at("fingerprint"), fingerprint_));

@@ -278,7 +278,8 @@ struct CaseSpec {
     [[nodiscard]] double cutoff() const {
         return cg::default_cutoff(0.5 * chute.diameter_small, 0.5 * chute.diameter_large);
     }
-    /// Every parameter that changes the result, to 17 digits.
+    /// Every parameter that changes the result, to 17 digits, and the Verlet skin (which does
+    /// not: it is left out where fingerprints are compared, result_fingerprint).
     [[nodiscard]] std::string fingerprint() const {
         const auto& c = chute;
         return fmt::format("granular {} | angle={:.17g} L={:.17g} W={:.17g} H={:.17g} dS={:.17g} dL={:.17g} "
@@ -365,7 +366,7 @@ inline Record run_case(const CaseSpec& spec, const StudyOptions& opt, const Anal
     if (opt.fresh && fs::exists(folder)) fs::remove_all(folder);
     if (fs::exists(result_path)) {
         Record r = Record::read(result_path);
-        if (!r.has("fingerprint") || r.text("fingerprint") != fp + " | " + spec.plan.fingerprint())
+        if (!r.has("fingerprint") || result_fingerprint(r.text("fingerprint")) != result_fingerprint(fp + " | " + spec.plan.fingerprint()))
             throw file_error(fmt::format("{}: this case finished earlier with other parameters; use --fresh or "
                                          "another --output", result_path));
         if (!opt.quiet) fmt::print(stderr, "[{}] finished earlier, result read from {}\n", spec.name, result_path);
