@@ -333,7 +333,7 @@ TEST_CASE("a flowing chute's trajectory does not depend on the thread count", "[
         o.begin_ahead_min_particles = begin_ahead_from;
         o.profile = true;
         ChuteSimulation sim(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
-                            setup.materials, o, VerletList());
+                            setup.materials, o, VerletList(testing::rebuilding_skin));
         const auto t0 = std::chrono::steady_clock::now();
         sim.run(400);
         elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -398,7 +398,7 @@ TEST_CASE("the near list gives the full touch test's trajectory", "[determinism]
         o.near_pair_gap = gap;
         o.profile = true;
         ChuteSimulation sim(std::move(setup.state.particles), ChuteBoundary(setup.length, setup.width, setup.angle),
-                            setup.materials, o, VerletList());
+                            setup.materials, o, VerletList(testing::rebuilding_skin));
         sim.run(300);
         return sim;
     };

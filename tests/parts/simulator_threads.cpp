@@ -32,7 +32,7 @@ TEST_CASE("threads give the serial bits across the restart of their progress tok
         o.time_step = 2e-5;
         o.threads = threads;
         return ChuteSimulation(setup.state.particles, ChuteBoundary(setup.length, setup.width, setup.angle),
-                               setup.materials, o, VerletList());
+                               setup.materials, o, VerletList(testing::rebuilding_skin));
     };
     auto a = make(1);
     auto b = make(2);
@@ -60,7 +60,7 @@ TEST_CASE("two threads give the serial bits in every one of many short runs", "[
         o.time_step = 2e-5;
         o.threads = threads;
         return ChuteSimulation(cell, ChuteBoundary(setup.length * 0.125, setup.width, setup.angle), setup.materials,
-                               o, VerletList());
+                               o, VerletList(testing::rebuilding_skin));
     };
     constexpr std::size_t steps = 2000;
     auto a = make(1);
@@ -135,7 +135,7 @@ ChuteSimulation long_flowing_cell(int copies, SimulationOptions o) {
             out.add(id++, p.radius[i], p.mass[i], x, p.velocity(i), p.angular_velocity(i), p.species[i]);
         }
     return ChuteSimulation(std::move(out), ChuteBoundary(copies * setup.length, setup.width, setup.angle),
-                           setup.materials, o, VerletList());
+                           setup.materials, o, VerletList(testing::rebuilding_skin));
 }
 } // namespace
 
@@ -236,10 +236,10 @@ TEST_CASE("the fused per-grain begin and end passes give the separate loops' tra
             o.begin_ahead_min_particles = o.threads_begin_ahead_min_particles = ahead_from;
             o.profile = true;
             ChuteSimulation fused(setup.state.particles, ChuteBoundary(setup.length, setup.width, setup.angle),
-                                  setup.materials, o, VerletList());
+                                  setup.materials, o, VerletList(testing::rebuilding_skin));
             SeparateLoopsChute separate(setup.state.particles,
                                         RangedOnlyChute{ChuteBoundary(setup.length, setup.width, setup.angle)},
-                                        setup.materials, o, VerletList());
+                                        setup.materials, o, VerletList(testing::rebuilding_skin));
             fused.run(400);
             separate.run(400);
             REQUIRE(fused.neighbours().rebuild_count() >= 3);

@@ -14,6 +14,11 @@
 
 namespace granular::testing {
 
+/// A Verlet skin [D] that rebuilds the shared flowing state's list every ~125 steps (the
+/// library's default until the twenty-first session; the default 0.05 D rebuilds every ~215):
+/// the tests that compare runs across three rebuilds within 300-400 steps use it.
+inline constexpr double rebuilding_skin = 0.03;
+
 /// Does the OpenMP team of a run on `threads` threads get them all (one chunk per thread)?
 inline bool full_team(int threads) {
 #ifdef _OPENMP

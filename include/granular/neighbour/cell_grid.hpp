@@ -128,7 +128,7 @@ public:
             const std::size_t next = list.size() + list.size() / 8 + 64;
             for (std::size_t q = 0; q < found_.size(); ++q) {
                 auto& f = found_[q];
-                const std::size_t keep = std::max(part_reserve(q, next), f.size() + f.size() / 4 + 64);
+                const std::size_t keep = std::max(part_reserve(q, next), f.size() + f.size() / 4 + part_spare);
                 if (f.capacity() > keep) {
                     std::vector<std::pair<index, index>>().swap(f);  // NOLINT(cppcoreguidelines-slicing)
                     f.reserve(keep);
@@ -258,9 +258,13 @@ private:
         }
     }
 
+    /// Pairs a part's buffer holds beyond its share of the expected list (the room the AVX-512
+    /// test's whole-vector stores need, store_slack, and as many again): 64 until the
+    /// twenty-first session, which on two threads held 7 bytes per particle at 859 grains.
+    static constexpr std::size_t part_spare = 32;
     /// The buffer size part q starts a build with, of `expected` pairs in all.
     [[nodiscard]] std::size_t part_reserve(std::size_t q, std::size_t expected) const noexcept {
-        return static_cast<std::size_t>(part_share_[q] * static_cast<double>(expected)) + 64;
+        return static_cast<std::size_t>(part_share_[q] * static_cast<double>(expected)) + part_spare;
     }
 
     /// All cells, part by part over the threads; pairs found in part k go to found_[k].

@@ -27,11 +27,15 @@
 namespace granular {
 
 /// Default Verlet skin [D]. Measured on the shared 35-degree chute state (docs/performance.md):
-/// against LAMMPS's granular default of 0.1 D, 0.03 D gives 1.06-1.17x the steps per second on
-/// one thread and 1.1x on two in paired runs (34 % fewer list pairs, a rebuild every ~125 steps
-/// instead of ~360; 0.02 and 0.05 were within a few per cent of it). The trajectory does not
-/// depend on the skin (the contact set and the summation order do not; tested).
-inline constexpr double default_verlet_skin = 0.03;
+/// against LAMMPS's granular default of 0.1 D, 0.03 D gave 1.06-1.17x the steps per second on
+/// one thread and 1.1x on two in paired runs of the early sessions (34 % fewer list pairs, a
+/// rebuild every ~125 steps instead of ~360). Since the near list and the faster rebuilds of
+/// later sessions, 0.05 D (a rebuild every ~215 steps, 19 % more list pairs) is faster than
+/// 0.03 D: paired 1.016x on one thread and 1.024x on two at 9 167 grains, 1.036-1.050x at
+/// 1 146 and 1.020-1.047x at 146 672 (Zen 5 VM, twenty-first session); 0.06-0.08 D were within
+/// a per cent of it. The trajectory does not depend on the skin (the contact set and the
+/// summation order do not; tested), so neither does a run's fingerprint (result_fingerprint).
+inline constexpr double default_verlet_skin = 0.05;
 
 class VerletList {
     static constexpr double inf = std::numeric_limits<double>::infinity();
