@@ -13,6 +13,8 @@
 #include <cstdint>
 #include <vector>
 
+#include <granular/thread_team.hpp>
+
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -46,13 +48,9 @@ inline MemoryFloor measure_memory_floor(std::size_t n, std::size_t pairs, int th
         const auto t0 = std::chrono::steady_clock::now();
 #pragma omp parallel num_threads(threads) reduction(+ : sink)
         {
-#ifdef _OPENMP
-            const auto t = static_cast<std::size_t>(omp_get_thread_num()), nt = static_cast<std::size_t>(omp_get_num_threads());
-#else
-            const std::size_t t = 0, nt = 1;
-#endif
-            const std::size_t lo = n * t / nt, hi = n * (t + 1) / nt;
-            const std::size_t klo = pairs * t / nt, khi = pairs * (t + 1) / nt;
+            const auto [t, nt] = granular::thread_in_team();
+            const auto [lo, hi] = granular::team_share(n, t, nt);
+            const auto [klo, khi] = granular::team_share(pairs, t, nt);
             double acc = 0.0;
             for (std::size_t b = lo; b < hi; b += 1024) {
                 const std::size_t e = std::min(hi, b + 1024);

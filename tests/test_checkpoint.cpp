@@ -36,6 +36,19 @@ ChuteSimulation make_sim(const ChuteParameters& c, double skin = default_verlet_
     return make_chute_simulation(c, paper_materials(), SimulationOptions{2e-5}, skin);
 }
 
+// a run of 0.12 time units: steady at 0.06, checkpoints at 0.05 (transient) and 0.10 (averaging)
+RunPlan short_plan() {
+    RunPlan plan;
+    plan.max_transient = 0.1;
+    plan.average_time = 0.06;
+    plan.sample_every = 0.004;
+    plan.cg_every = 0.004;
+    plan.checkpoint_every = 0.05;
+    plan.steady.window = 0.02;
+    plan.snapshots_per_block = 3;
+    return plan;
+}
+
 std::string scratch(const std::string& name) {
     const fs::path p = fs::path(GRANULAR_BINARY_DIR) / "test_checkpoint" / name;
     fs::remove_all(p);
@@ -250,15 +263,8 @@ TEST_CASE("TimeAverage save/load continues the average exactly", "[checkpoint][c
 
 TEST_CASE("run driver: resume from its last checkpoint gives the uninterrupted run's files", "[checkpoint][driver]") {
     const auto c = small_chute();
-    RunPlan plan;
-    plan.max_transient = 0.1;
-    plan.average_time = 0.06;
-    plan.sample_every = 0.004;
-    plan.cg_every = 0.004;
-    plan.checkpoint_every = 0.05;
-    plan.steady.window = 0.02;
-    plan.snapshots_per_block = 3;
-    cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, 12), {.cutoff = 2, .grid_spacing = 0.5});
+    const RunPlan plan = short_plan();
+    const cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, 12), {.cutoff = 2, .grid_spacing = 0.5});
     const std::string a_dir = scratch("driver_a"), b_dir = scratch("driver_b");
     auto a = make_sim(c);
     RunDriver da(a, cgr, plan, a_dir, "fp", Progress(true));
@@ -300,15 +306,8 @@ TEST_CASE("a run's fingerprint leaves out the Verlet skin: a checkpoint of anoth
     // (the default until the twenty-first session) and resumed with 0.05 D gives the files of
     // an uninterrupted run with 0.05 D.
     const auto c = small_chute();
-    RunPlan plan;
-    plan.max_transient = 0.1;
-    plan.average_time = 0.06;
-    plan.sample_every = 0.004;
-    plan.cg_every = 0.004;
-    plan.checkpoint_every = 0.05;
-    plan.steady.window = 0.02;
-    plan.snapshots_per_block = 3;
-    cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, 12), {.cutoff = 2, .grid_spacing = 0.5});
+    const RunPlan plan = short_plan();
+    const cg::CoarseGrainer<cg::YZ, cg::Lucy> cgr(cg::Domain::chute(c.length, c.width, 12), {.cutoff = 2, .grid_spacing = 0.5});
     const std::string old_dir = scratch("skin_old"), new_dir = scratch("skin_new");
     auto fingerprint = [](double skin) { return fmt::format("case dt=2e-05 skin={:.17g} grid=0.5", skin); };
     auto a = make_sim(c, 0.03);

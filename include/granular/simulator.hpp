@@ -48,6 +48,7 @@
 #include "granular/particles.hpp"
 #include "granular/select.hpp"
 #include "granular/team_barrier.hpp"
+#include "granular/thread_team.hpp"
 #include "granular/vector_growth.hpp"
 
 namespace granular {
@@ -552,14 +553,6 @@ private:
         return c;
     }
 
-    /// (this thread's number, the team size) inside a parallel region; (0, 1) without OpenMP.
-    static std::pair<std::size_t, std::size_t> thread_in_team() noexcept {
-#ifdef _OPENMP
-        return {static_cast<std::size_t>(omp_get_thread_num()), static_cast<std::size_t>(omp_get_num_threads())};
-#else
-        return {0, 1};
-#endif
-    }
 
     /// Run f(c) for chunks c = 0 .. chunks-1 on the option's threads (thread t takes c = t,
     /// t + T, ...); one chunk runs inline. Results must not depend on which thread runs a chunk.
@@ -2496,13 +2489,15 @@ private:
             std::vector<std::vector<Vec3>> springs(T * W);
 #pragma omp parallel num_threads(static_cast<int>(T))
             {
-                const auto t = static_cast<std::size_t>(omp_get_thread_num()), nt = static_cast<std::size_t>(omp_get_num_threads());
+                const auto team = thread_in_team();  // (not a structured binding: the omp for below captures it)
+                const std::size_t t = team.first, nt = team.second;
                 for (std::size_t w = 0; w < W; ++w) {
                     auto& list = lists[t * W + w];
                     auto& spring = springs[t * W + w];
                     list.reserve(wall_candidates_[w].size() / nt + 16);
                     spring.reserve(wall_candidates_[w].size() / nt + 16);
-                    wall_candidates_in(w, n * t / nt, n * (t + 1) / nt, list, spring);
+                    const auto [b, e] = team_share(n, t, nt);
+                    wall_candidates_in(w, b, e, list, spring);
                 }
 #pragma omp barrier
 #pragma omp for schedule(static, 1)

@@ -23,6 +23,7 @@
 #include "granular/neighbour/pair_list.hpp"
 #include "granular/particles.hpp"
 #include "granular/select.hpp"
+#include "granular/thread_team.hpp"
 #include "granular/vector_growth.hpp"
 
 namespace granular {
@@ -420,12 +421,9 @@ private:
         std::vector<std::size_t> row_total(static_cast<std::size_t>(T), 0);  // pairs of each thread's rows
 #pragma omp parallel num_threads(T) if (T > 1)
         {
-#ifdef _OPENMP
-            const auto t = static_cast<std::size_t>(omp_get_thread_num()), nt = static_cast<std::size_t>(omp_get_num_threads());
-#else
-            const std::size_t t = 0, nt = 1;
-#endif
-            const std::size_t rb = n * t / nt, re = n * (t + 1) / nt;
+            const auto [t, nt] = thread_in_team();
+            const auto rows = team_share(n, t, nt);  // (not a structured binding: the lambda captures it)
+            const std::size_t rb = rows.first, re = rows.second;
             auto mine = [rb, re](index i) { return static_cast<std::size_t>(i) - rb < re - rb; };  // unsigned: one compare
             for (const auto& f : found_)
                 for (const auto& [i, j] : f)

@@ -26,10 +26,7 @@
 #include <utility>
 #include <vector>
 
-#ifdef _OPENMP
-#include <omp.h>
-#endif
-
+#include "granular/thread_team.hpp"
 #include "granular/vec3.hpp"
 #include "granular/vector_growth.hpp"
 
@@ -144,12 +141,8 @@ public:
             std::vector<std::uint8_t> range_in_order(static_cast<std::size_t>(T), 1);
 #pragma omp parallel num_threads(T) if (T > 1)
             {
-#ifdef _OPENMP
-                const auto t = static_cast<std::size_t>(omp_get_thread_num()), nt = static_cast<std::size_t>(omp_get_num_threads());
-#else
-                const std::size_t t = 0, nt = 1;
-#endif
-                const std::size_t kb = np * t / nt, ke = np * (t + 1) / nt;
+                const auto [t, nt] = thread_in_team();
+                const auto [kb, ke] = team_share(np, t, nt);
                 std::uint64_t last = kb > 0 ? pair_key(first[kb - 1], second[kb - 1]) : 0;
                 const std::size_t a0 = kb < ke ? static_cast<std::size_t>(
                                                      std::lower_bound(old_key.begin(), old_key.end(), pair_key(first[kb], second[kb])) -
