@@ -553,7 +553,6 @@ private:
         return c;
     }
 
-
     /// Run f(c) for chunks c = 0 .. chunks-1 on the option's threads (thread t takes c = t,
     /// t + T, ...); one chunk runs inline. Results must not depend on which thread runs a chunk.
     template <class F>
