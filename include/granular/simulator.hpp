@@ -2536,9 +2536,8 @@ private:
         }
     }
     /// Threads for the passes over the particles at a rebuild (chunks, wall lists, the ahead
-    /// begin's order): the team, from 2048 particles on (a parallel region's start costs more
-    /// than such a pass over fewer).
-    [[nodiscard]] int rebuild_team() const noexcept { return p_.size() >= 2048 ? options_.threads : 1; }
+    /// begin's order): the team from rebuild_team_min_particles on.
+    [[nodiscard]] int rebuild_team() const noexcept { return p_.size() >= rebuild_team_min_particles ? options_.threads : 1; }
 
     /// Wall contacts of the particles of chunk c (each wall's candidates in that chunk).
     void wall_forces(std::size_t c) noexcept {

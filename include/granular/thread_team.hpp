@@ -10,6 +10,11 @@
 
 namespace granular {
 
+/// Below this many particles the passes of a rebuild over the particles (packing, the rebuild
+/// test's reference, the simulator's chunks, wall lists and ahead begin's order) run on one
+/// thread: a parallel region's start costs more than such a pass.
+inline constexpr std::size_t rebuild_team_min_particles = 2048;
+
 /// (this thread's number, the team size) inside a parallel region; (0, 1) without OpenMP.
 [[nodiscard]] inline std::pair<std::size_t, std::size_t> thread_in_team() noexcept {
 #ifdef _OPENMP

@@ -39,7 +39,6 @@ struct ListBuildTimes {
     double history = 0.0;    ///< the contact history carried to the new list (PairList::assign)
     double reference = 0.0;  ///< the reference positions of the rebuild test (VerletList)
     std::size_t builds = 0;
-    [[nodiscard]] double total() const noexcept { return grid + bin + pack + scan + sort + history + reference; }
     /// The times of the builds since `earlier` (a copy taken then).
     [[nodiscard]] ListBuildTimes since(const ListBuildTimes& earlier) const noexcept {
         return {grid - earlier.grid, bin - earlier.bin,   pack - earlier.pack,         scan - earlier.scan,
@@ -173,10 +172,8 @@ private:
     static double seconds_now() noexcept {
         return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
     }
-    /// Below this many particles the packing of the positions runs on one thread: a parallel
-    /// region's start costs more than it does.
-    static constexpr std::size_t parallel_particles_min = 2048;
-    [[nodiscard]] int build_threads(std::size_t n) const noexcept { return n >= parallel_particles_min ? threads_ : 1; }
+    /// The packing's threads (one below rebuild_team_min_particles).
+    [[nodiscard]] int build_threads(std::size_t n) const noexcept { return n >= rebuild_team_min_particles ? threads_ : 1; }
     /// Pairs found by one thread; a cache line of its own (no false sharing on its header).
     struct alignas(64) Found : std::vector<std::pair<PairList::index_type, PairList::index_type>> {
         std::size_t used = 0;  ///< pairs written during a scan (the vector is sized ahead)

@@ -23,6 +23,7 @@
 #include "granular/neighbour/cell_grid.hpp"
 #include "granular/neighbour/concepts.hpp"
 #include "granular/select.hpp"
+#include "granular/thread_team.hpp"
 
 namespace granular {
 
@@ -258,7 +259,7 @@ private:
         y0_.resize(n);
         z0_.resize(n);
         double mx = 0.0, my = 0.0, mz = 0.0;
-        [[maybe_unused]] const int T = n >= 2048 ? threads_ : 1;  // (read with OpenMP only)
+        [[maybe_unused]] const int T = n >= rebuild_team_min_particles ? threads_ : 1;  // (read with OpenMP only)
 #pragma omp parallel for schedule(static) num_threads(T) if (T > 1) reduction(max : mx, my, mz)
         for (std::size_t i = 0; i < n; ++i) {
             x0_[i] = static_cast<float>(p.x[i]);
